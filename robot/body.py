@@ -198,7 +198,7 @@ def develop(genome: Genome, *, max_size: int = DEFAULT_MAX_SIZE) -> Body:
         for child_slot, child in children(node):
             # A mirrored copy's paths still name the genome node it was built from.
             source_slot = _MIRROR_SLOT.get(child_slot, child_slot) if mirrored else child_slot
-            place(child, genome_path + (source_slot,), index, frame, cell, child_slot, mirrored)
+            place(child, (*genome_path, source_slot), index, frame, cell, child_slot, mirrored)
 
     core = genome.core
     if core.front is not None:

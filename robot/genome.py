@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field, fields, replace
-from typing import Literal, TypeAlias, TypeVar
+from typing import Any, Literal, TypeAlias, TypeVar
 
 ROTATIONS: tuple[int, ...] = (0, 90, 180, 270)
 CORE_SLOTS: tuple[str, ...] = ("front", "back", "sides")
@@ -90,7 +90,7 @@ def walk(genome: Genome) -> Iterator[tuple[Path, Node]]:
     while stack:
         path, node = stack.pop()
         yield path, node
-        stack.extend((path + (slot,), child) for slot, child in reversed(list(children(node))))
+        stack.extend(((*path, slot), child) for slot, child in reversed(list(children(node))))
 
 
 def path_text(path: Path) -> str:
@@ -114,12 +114,15 @@ def set_node(genome: Genome, path: Path, new: Module | None) -> Genome:
 
     def rebuild(node: N, rest: Path) -> N:
         slot = rest[0]
+        changes: dict[str, Any]
         if len(rest) == 1:
-            return replace(node, **{slot: new})
-        child = getattr(node, slot)
-        if child is None:
-            raise ValueError(f"path: {path_text(path[: len(path) - len(rest) + 1])} is empty")
-        return replace(node, **{slot: rebuild(child, rest[1:])})
+            changes = {slot: new}
+        else:
+            child = getattr(node, slot)
+            if child is None:
+                raise ValueError(f"path: {path_text(path[: len(path) - len(rest) + 1])} is empty")
+            changes = {slot: rebuild(child, rest[1:])}
+        return replace(node, **changes)
 
     return replace(genome, core=rebuild(genome.core, path))
 

@@ -19,6 +19,7 @@ from robot.genome import (
     Core,
     Genome,
     Hinge,
+    MirrorPhase,
     Module,
     Path,
     children,
@@ -67,8 +68,7 @@ class MutationSettings:
         probs = (self.p_add, self.p_remove, self.p_toggle_phase)
         if any(p < 0.0 for p in probs) or not np.isclose(sum(probs), 1.0):
             raise ValueError(
-                "p_add, p_remove, p_toggle_phase: must be >= 0 and sum to 1, "
-                f"got {probs}"
+                f"p_add, p_remove, p_toggle_phase: must be >= 0 and sum to 1, got {probs}"
             )
         if self.max_changed < 1:
             raise ValueError(f"max_changed: must be at least 1, got {self.max_changed}")
@@ -96,9 +96,7 @@ def _develops(genome: Genome, max_size: int) -> bool:
     return True
 
 
-def random_genome(
-    rng: np.random.Generator, settings: RandomGenomeSettings | None = None
-) -> Genome:
+def random_genome(rng: np.random.Generator, settings: RandomGenomeSettings | None = None) -> Genome:
     """Grow a robot module by module in random free slots up to a random target size."""
     settings = settings or RandomGenomeSettings()
     target = int(rng.integers(settings.min_size, settings.max_size + 1))
@@ -113,7 +111,8 @@ def random_genome(
         placed = False
         for choice in rng.permutation(len(free)):
             path, slot = free[int(choice)]
-            candidate = set_node(genome, path + (slot,), _new_module(rng, settings.hinge_probability))
+            new = _new_module(rng, settings.hinge_probability)
+            candidate = set_node(genome, (*path, slot), new)
             if body_size(candidate) <= target and _develops(candidate, target):
                 genome, placed = candidate, True
                 break
@@ -140,7 +139,7 @@ def mutate(
         op = ops[int(rng.choice(3, p=probs))]
         candidate: Genome | None
         if op == "toggle":
-            flipped = "opposite" if genome.mirror_phase == "same" else "same"
+            flipped: MirrorPhase = "opposite" if genome.mirror_phase == "same" else "same"
             candidate = replace(genome, mirror_phase=flipped)
         elif op == "add":
             candidate = _add_modules(genome, rng, settings)
@@ -183,7 +182,7 @@ def _add_modules(
         slot = node.slots[int(rng.integers(len(node.slots)))]
         displaced = getattr(node, slot)
         new = replace(_new_module(rng, settings.hinge_probability), front=displaced)
-        out = set_node(out, path + (slot,), new)
+        out = set_node(out, (*path, slot), new)
     return out
 
 
@@ -214,6 +213,8 @@ def _splice_out(genome: Genome, path: Path, node: Core | Module) -> Genome:
         if child_slot == "front":
             continue
         parent = get_node(out, parent_path)
-        if parent is not None and child_slot in parent.slots and getattr(parent, child_slot) is None:
-            out = set_node(out, parent_path + (child_slot,), child)
+        if parent is None or child_slot not in parent.slots:
+            continue
+        if getattr(parent, child_slot) is None:
+            out = set_node(out, (*parent_path, child_slot), child)
     return out

@@ -9,12 +9,15 @@ acquisition. skopt minimises, so it is given the *negated* fitness and ``acq_fun
 
 Why this exact set of classes
 -----------------------------
-With scikit-optimize 0.10.2 and scikit-learn >= 1.5 only skopt's own
+With scikit-optimize 0.10.2 and scikit-learn 1.9 only skopt's own
 ``skopt.learning.GaussianProcessRegressor`` combined with skopt's own
-``skopt.learning.gaussian_process.kernels.Matern`` works end to end: scikit-learn's
-regressor lacks the gradient interface skopt's acquisition code calls, and scikit-learn's
-Matern lacks ``gradient_x``.  ``tests/worker/test_learning.py`` runs ``learn`` with these
-classes so an upgrade that breaks the combination fails loudly.
+``skopt.learning.gaussian_process.kernels.Matern`` supports skopt's L-BFGS acquisition
+optimiser: scikit-learn's regressor rejects ``predict(..., return_mean_grad=True)``
+(TypeError) and scikit-learn's Matern has no ``gradient_x`` (AttributeError).  With the
+``"sampling"`` optimiser used here every pairing happens to run, but pinning the working
+pair keeps the option of switching back, and skopt's regressor relies on private
+scikit-learn attributes, so ``tests/worker/test_learning.py`` runs ``learn`` end to end
+with these classes and exercises their gradient interface.
 
 Why ``normalize_y=True`` and no ConstantKernel
 ---------------------------------------------
@@ -22,39 +25,42 @@ The GP prior has unit variance while fitness is a speed whose scale depends on t
 simulation (and is often exactly 0).  Without standardising the targets, ``kappa * sigma``
 (about 3) would dwarf every difference in the mean and UCB would degenerate into pure
 variance seeking; a fixed ConstantKernel would only hard-code one guess of the fitness
-scale.  Standardising makes the acquisition invariant to the fitness unit, and is also
-what ``bayes_opt`` (the library used by revolve2, on which the paper builds) does by
-default.  Zero-variance targets (all robots motionless) are safe: scikit-learn replaces a
-zero standard deviation by 1.  The kernel has no free hyperparameter and the regressor is
-built with ``optimizer=None``, so no marginal-likelihood optimisation ever runs when skopt
-refits the GP on each ``tell``.
+scale.  Standardising makes the acquisition invariant to the fitness unit; it is also
+what the ``bayes_opt`` library's GP does by default.  Zero-variance targets (all robots
+motionless) are safe: scikit-learn replaces a zero standard deviation by 1.  The kernel
+has no free hyperparameter and the regressor is built with ``optimizer=None``, so no
+marginal-likelihood optimisation ever runs when skopt refits the GP on each ``tell``.
 
 Why random-candidate acquisition and its size
 ---------------------------------------------
-skopt's default acquisition optimiser (L-BFGS with restarts) costs about 87 ms per sample
-in 20 dimensions.  With ``acq_optimizer="sampling"`` the acquisition is evaluated on
-``n_candidates`` fresh uniform points per step.  Nearly all of that cost is skopt's
-pure-Python ``Space.rvs``/``Space.transform`` of the candidates (the GP prediction itself
-is a small fraction), so the cost is linear in ``n_candidates * dims``.  Measured optimizer
-seconds per sample, 20 dimensions, 30 samples (``bench_optimizer``, best of 3, one core
-of a shared 2-core machine, construction of the optimizer included):
+skopt's default acquisition optimiser (10,000 sampled points, then L-BFGS from the best
+5) costs about 67 ms per sample in 20 dimensions over 30 samples.  With
+``acq_optimizer="sampling"`` the acquisition is evaluated on ``n_candidates`` fresh
+uniform points per step.  Most of that cost is skopt's pure-Python ``Space.rvs`` and
+``Space.transform`` of the candidates (GP fit and prediction are under a tenth), so it
+grows linearly with ``n_candidates * dims``; building the optimizer adds about 20 ms per
+run (scipy distributions frozen per dimension), i.e. 0.7 ms per sample.  Optimizer
+seconds per sample, 20 dimensions, 30 samples (``python -m worker.learning``: best of 3
+runs of ``bench_optimizer``, one thread, shared 2-core machine):
 
-    ==============  ==========
-    n_candidates    ms/sample
-    ==============  ==========
-    250             3.6
-    500             4.4
-    1000            6.0
-    2000            9.3
-    5000            20.5
-    10000           39.5
-    ==============  ==========
+    ============  =========
+    n_candidates  ms/sample
+    ============  =========
+    250           3.8
+    500           4.6
+    1000          6.3
+    2000          9.9
+    5000          21.1
+    10000         41.9
+    ============  =========
 
 The lead's budget is about 10 ms per sample (optimizer time <= 5 % of a 0.2-0.4 s fast
-simulation).  2000 sits right at that limit with no headroom on a loaded machine, and the
-gain in search quality from more candidates is small (see the test module's docstring):
-in 20 dimensions with length scale 0.2 almost every uniform candidate is far from all
-observations, so their acquisition values barely differ.  The default is 1000.
+simulation).  2000 sits right at that limit with no headroom on a loaded machine.  Search
+quality barely depends on the count in that range: over 10 seeds x 3 synthetic objectives
+in 2, 6, 12 and 20 dimensions, 1000, 2000 and 5000 candidates gave the same mean best
+fitness within seed noise (all above random search), while 250 was somewhat
+worse in 6 and 12 dimensions.  The default is therefore 1000 (6.3 ms per sample, about
+1.5-3 % of a fast simulation).
 
 Reproducibility: every random choice (the candidates, duplicate avoidance) comes from one
 ``numpy.random.RandomState`` whose seed is derived from ``seed`` through a

@@ -167,9 +167,9 @@ def build_spec(
             hinge_param.append(module.hinge_index)
             phase_offset.append(np.pi if (opposite and module.mirrored) else 0.0)
         for part in geo.PARTS[module.kind]:
-            target, t_pos, t_rot = servo if (part.moves and servo is not None) else owner[
-                module.index
-            ]
+            target, t_pos, t_rot = (
+                servo if (part.moves and servo is not None) else owner[module.index]
+            )
             centre = pos + rot @ np.array(part.centre)
             target.add_geom(
                 name=f"{part.name}{module.index}",
@@ -204,9 +204,7 @@ def _lowest_point_and_footprint(
     return float(zmin), min(xs), max(xs), min(ys), max(ys)
 
 
-def compile_robot(
-    body: Body, preset: PhysicsPreset, terrain: Terrain | None = None
-) -> RobotModel:
+def compile_robot(body: Body, preset: PhysicsPreset, terrain: Terrain | None = None) -> RobotModel:
     """Compile and place the robot with its lowest point 0.1 m above the ground under it."""
     terrain = terrain or make_terrain(TerrainSettings())
     spec, hinge_param, phase_offset = build_spec(body, preset, terrain)

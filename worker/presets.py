@@ -50,11 +50,11 @@ class PhysicsPreset:
 
     @property
     def steps_per_control(self) -> int:
-        return int(round(1.0 / (self.control_hz * self.timestep)))
+        return round(1.0 / (self.control_hz * self.timestep))
 
     @property
     def control_updates(self) -> int:
-        return int(round(self.duration * self.control_hz))
+        return round(self.duration * self.control_hz)
 
     @property
     def steps(self) -> int:

@@ -110,9 +110,7 @@ def _healthy(data: mujoco.MjData) -> bool:
     return math.isfinite(speed) and speed < MAX_SPEED
 
 
-def simulator_for(
-    body: Body, preset: PhysicsPreset, terrain: Terrain | None = None
-) -> Simulator:
+def simulator_for(body: Body, preset: PhysicsPreset, terrain: Terrain | None = None) -> Simulator:
     return Simulator(robot=compile_robot(body, preset, terrain), preset=preset)
 
 

@@ -87,7 +87,8 @@ def perlin(x: FloatArray, y: FloatArray, gradients: FloatArray) -> FloatArray:
 
     def corner(dx: int, dy: int) -> FloatArray:
         g = gradients[(xi + dx) % period, (yi + dy) % period]
-        return g[..., 0] * (xf - dx) + g[..., 1] * (yf - dy)
+        dot: FloatArray = g[..., 0] * (xf - dx) + g[..., 1] * (yf - dy)
+        return dot
 
     u, v = _fade(xf), _fade(yf)
     bottom = corner(0, 0) + u * (corner(1, 0) - corner(0, 0))
@@ -97,7 +98,7 @@ def perlin(x: FloatArray, y: FloatArray, gradients: FloatArray) -> FloatArray:
 
 
 @lru_cache(maxsize=4)
-def make_terrain(settings: TerrainSettings = TerrainSettings()) -> Terrain:  # noqa: B008
+def make_terrain(settings: TerrainSettings = TerrainSettings()) -> Terrain:
     rng = np.random.default_rng(settings.seed)
     angles = rng.uniform(0.0, 2 * np.pi, size=(256, 256))
     gradients = np.stack([np.cos(angles), np.sin(angles)], axis=-1)
@@ -115,12 +116,12 @@ def make_terrain(settings: TerrainSettings = TerrainSettings()) -> Terrain:  # n
         amplitude *= 0.5
         frequency *= 2.0
     heights = settings.height_scale * noise
-    flat_from = int(round(n * (1.0 - settings.flat_fraction)))
+    flat_from = round(n * (1.0 - settings.flat_fraction))
     heights[:, flat_from:] = 0.0
     heights -= heights.min()
     step = settings.size / (n - 1)
     for y_wall in (-settings.wall_separation / 2, settings.wall_separation / 2):
-        row = int(round((y_wall + settings.size / 2) / step))
+        row = round((y_wall + settings.size / 2) / step)
         heights[row, :] = settings.wall_height
     heights.setflags(write=False)
     return Terrain(settings=settings, heights=heights)

@@ -1,0 +1,1 @@
+"""The ``robofarm`` command line: one front for every component."""

@@ -1,0 +1,3 @@
+from robofarm.cli import main
+
+raise SystemExit(main())

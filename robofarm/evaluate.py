@@ -1,0 +1,72 @@
+"""``robofarm evaluate``: one robot, one trial or a learning run, reported for people or JSON."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+import robot
+from worker.learning import LearningSettings
+from worker.learning import learn as run_learning
+from worker.presets import PhysicsPreset
+from worker.simulation import simulator_for
+
+
+def evaluate_command(
+    genome: robot.Genome,
+    *,
+    preset: PhysicsPreset,
+    learn: int = 1,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict[str, object]:
+    body = robot.develop(genome)
+    sim = simulator_for(body, preset)
+    x0 = robot.parameters(genome)
+    unstable = 0
+    bar = tqdm(
+        total=learn, desc="samples", unit="sim", disable=not progress or learn == 1, leave=False
+    )
+
+    def objective(params: np.ndarray) -> float:
+        nonlocal unstable
+        result = sim.evaluate(params)
+        unstable += result.unstable
+        bar.update(1)
+        bar.set_postfix(last=f"{result.fitness:.3f}")
+        return result.fitness
+
+    try:
+        outcome = run_learning(objective, x0, settings=LearningSettings(budget=learn), seed=seed)
+    finally:
+        bar.close()
+    curve = [s.fitness for s in outcome.samples]
+    best_so_far = np.maximum.accumulate(curve).tolist() if curve else []
+    report: dict[str, object] = {
+        "preset": preset.name,
+        "duration_s": preset.duration,
+        "modules": body.size,
+        "hinges": body.hinge_count,
+        "parameters": len(x0),
+        "samples": len(curve),
+        "fitness": outcome.best_fitness,
+        "best_params": list(outcome.best_params),
+        "sample_fitness": curve,
+        "unstable_samples": unstable,
+        "simulation_seconds": round(outcome.simulation_seconds, 4),
+        "optimizer_seconds": round(outcome.optimizer_seconds, 4),
+    }
+    lines = [
+        f"robot: {body.size} modules, {body.hinge_count} hinges, {len(x0)} parameters",
+        f"preset: {preset.name} ({preset.integrator}, {preset.timestep * 1000:g} ms, "
+        f"{preset.duration:g} s)",
+    ]
+    if len(curve) > 1:
+        lines.append("sample  fitness   best so far")
+        rows = enumerate(zip(curve, best_so_far, strict=True))
+        lines += [f"{i:6d}  {f:8.4f}  {b:8.4f}" for i, (f, b) in rows]
+    if unstable:
+        lines.append(f"unstable samples (scored 0): {unstable}")
+    lines.append(f"fitness: {outcome.best_fitness:.4f} m")
+    report["text"] = "\n".join(lines)
+    return report
