@@ -1,0 +1,23 @@
+"""The evolutionary loop as a service component: config, ask/tell, selection, diversity,
+dispatch to Ray, and the runner that claims, drives and resumes runs from the database.
+
+``coordinator.runner`` is imported on demand (it needs the database layer); the pure parts
+below have no such dependency.
+"""
+
+from coordinator.config import ConfigError, MutationConfig, RunConfig, build_config
+from coordinator.diversity import mean_pairwise_distance, tree_edit_distance
+from coordinator.evolution import Evolution, EvolutionState, GenerationSummary, Individual
+
+__all__ = [
+    "ConfigError",
+    "Evolution",
+    "EvolutionState",
+    "GenerationSummary",
+    "Individual",
+    "MutationConfig",
+    "RunConfig",
+    "build_config",
+    "mean_pairwise_distance",
+    "tree_edit_distance",
+]

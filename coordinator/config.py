@@ -1,0 +1,159 @@
+"""``RunConfig``: everything that defines a run, validated before anything is written.
+
+A run is reproducible from its config and seed alone, so the config is stored whole in the
+database. Presets are starting points overridden key by key (``--set population_size=50``);
+an invalid value is refused with the field path and the rule, never half-applied.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from worker.presets import PRESETS
+
+
+class MutationConfig(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    sigma: float = Field(0.1, ge=0.0, le=1.0)
+    p_add: float = Field(0.45, ge=0.0, le=1.0)
+    p_remove: float = Field(0.45, ge=0.0, le=1.0)
+    p_toggle_phase: float = Field(0.10, ge=0.0, le=1.0)
+    max_changed: int = Field(3, ge=1, le=20)
+
+    @model_validator(mode="after")
+    def _probabilities_sum_to_one(self) -> MutationConfig:
+        total = self.p_add + self.p_remove + self.p_toggle_phase
+        if abs(total - 1.0) > 1e-9:
+            raise ValueError(f"p_add + p_remove + p_toggle_phase must be 1, got {total:g}")
+        return self
+
+
+class RunConfig(BaseModel):
+    """A run of the paper's algorithm. Defaults are the ``paper`` preset (DESIGN.md)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    seed: int = Field(0, ge=0, le=2**63 - 1)
+    population_size: int = Field(200, ge=2, le=100_000)
+    offspring_size: int = Field(200, ge=1, le=100_000)
+    tournament_size: int = Field(20, ge=1, le=100_000)
+    survivor_selection: Literal["elitist", "generational"] = "elitist"
+    learning_budget: int = Field(30, ge=1, le=10_000)
+    inheritance: Literal["darwinian", "lamarckian"] = "darwinian"
+    max_evaluations: int | None = Field(1_000_000, ge=1)
+    generations: int | None = Field(None, ge=0)
+    physics: Literal["paper", "fast"] = "paper"
+    duration: float = Field(30.0, gt=0.0, le=600.0)
+    min_initial_size: int = Field(15, ge=1, le=200)
+    max_size: int = Field(20, ge=1, le=200)
+    mutation: MutationConfig = MutationConfig()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> RunConfig:
+        if self.max_evaluations is None and self.generations is None:
+            raise ValueError("set max_evaluations or generations (the run's budget)")
+        if self.min_initial_size > self.max_size:
+            raise ValueError("min_initial_size must not exceed max_size")
+        if self.survivor_selection == "generational" and self.offspring_size < self.population_size:
+            raise ValueError(
+                "generational selection needs offspring_size >= population_size "
+                "(offspring replace the whole population)"
+            )
+        if self.max_evaluations is not None and self.max_evaluations < self.initial_evaluations:
+            raise ValueError(
+                f"max_evaluations ({self.max_evaluations}) is below the initial population's "
+                f"{self.initial_evaluations} evaluations"
+            )
+        if self.physics not in PRESETS:
+            raise ValueError(f"physics must be one of {', '.join(PRESETS)}")
+        return self
+
+    @property
+    def initial_evaluations(self) -> int:
+        return self.population_size * self.learning_budget
+
+    def evaluations_after(self, generation: int) -> int:
+        """Function evaluations used once ``generation`` is complete, the initial one included."""
+        return self.initial_evaluations + generation * self.offspring_size * self.learning_budget
+
+    @property
+    def last_generation(self) -> int:
+        """The index of the final generation (0 is the initial population).
+
+        With an evaluation budget, the last generation whose evaluations still fit: with the
+        paper's 1,000,000, that is 165 with learning 30 and 4,999 without (166 and 5,000
+        generations counting the initial one).
+        """
+        limits: list[int] = []
+        if self.generations is not None:
+            limits.append(self.generations)
+        if self.max_evaluations is not None:
+            per = self.offspring_size * self.learning_budget
+            limits.append((self.max_evaluations - self.initial_evaluations) // per)
+        return min(limits)
+
+
+PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
+    "paper": {},
+    "quick": {
+        "population_size": 12,
+        "offspring_size": 12,
+        "tournament_size": 4,
+        "learning_budget": 5,
+        "max_evaluations": None,
+        "generations": 4,
+        "physics": "fast",
+        "duration": 8.0,
+    },
+}
+
+
+class ConfigError(ValueError):
+    """An invalid run configuration; the message names each bad field path and rule."""
+
+
+def _format(error: ValidationError) -> str:
+    parts = []
+    for item in error.errors():
+        path = ".".join(str(p) for p in item["loc"]) or "config"
+        message = item["msg"].removeprefix("Value error, ")
+        parts.append(f"{path}: {message}")
+    return "; ".join(parts)
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: JSON when it parses (numbers, null, true), else the plain string."""
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+def build_config(
+    *,
+    preset: str = "paper",
+    base: dict[str, Any] | None = None,
+    overrides: dict[str, Any] | None = None,
+) -> RunConfig:
+    """Preset, then a config file's keys, then ``key=value`` overrides (dotted for nesting)."""
+    if preset not in PRESET_OVERRIDES:
+        raise ConfigError(f"preset: must be one of {', '.join(PRESET_OVERRIDES)}, got {preset!r}")
+    data: dict[str, Any] = json.loads(json.dumps(PRESET_OVERRIDES[preset]))
+    for source in (base or {}, overrides or {}):
+        for key, value in source.items():
+            target = data
+            parts = key.split(".")
+            for part in parts[:-1]:
+                nested = target.setdefault(part, {})
+                if not isinstance(nested, dict):
+                    raise ConfigError(f"{key}: {part} is not a section")
+                target = nested
+            target[parts[-1]] = value
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as error:
+        raise ConfigError(_format(error)) from None

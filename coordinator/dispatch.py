@@ -1,0 +1,112 @@
+"""Getting robots evaluated: in this process, or as Ray tasks on a farm.
+
+Both dispatchers yield results as they complete, in whatever order; the coordinator records
+each one the moment it arrives, and determinism never depends on that order.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterator, Sequence
+from typing import Any, Protocol
+
+from worker.task import TaskRequest, TaskResult, failed_result, run_task
+
+
+class Dispatcher(Protocol):
+    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]: ...
+
+    def close(self) -> None: ...
+
+
+class LocalDispatcher:
+    """Evaluates in the calling process, one robot after another (tests, benchmarks)."""
+
+    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+        for request in requests:
+            yield run_task(request)
+
+    def close(self) -> None:
+        return None
+
+
+# One thread per task: a task is one CPU, and BLAS/OpenMP pools would fight over it.
+SINGLE_THREAD_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+
+
+class RayDispatcher:
+    """Ray tasks, one CPU each, a bounded number in flight, streamed with ``ray.wait``.
+
+    Ray retries a task whose worker process or node dies (``max_retries``); an exception
+    raised inside the task is not retried (it would fail again) and becomes a failed robot.
+    """
+
+    def __init__(
+        self,
+        *,
+        address: str | None = None,
+        max_retries: int = 3,
+        in_flight_per_cpu: int = 2,
+        wait_timeout: float = 1.0,
+    ) -> None:
+        import ray
+
+        if max_retries < 0:
+            raise ValueError(f"max_retries: must be >= 0, got {max_retries}")
+        if in_flight_per_cpu < 1:
+            raise ValueError(f"in_flight_per_cpu: must be >= 1, got {in_flight_per_cpu}")
+        self._ray = ray
+        self._owns_cluster = False
+        if not ray.is_initialized():
+            address = address or os.environ.get("RAY_ADDRESS") or None
+            kwargs: dict[str, Any] = {
+                "runtime_env": {"env_vars": SINGLE_THREAD_ENV},
+                "log_to_driver": False,
+                "configure_logging": False,
+            }
+            if address is None:
+                kwargs["include_dashboard"] = False
+                kwargs["_node_ip_address"] = "127.0.0.1"
+            ray.init(address=address, **kwargs)
+            self._owns_cluster = True
+        self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
+        self._in_flight_per_cpu = in_flight_per_cpu
+        self._wait_timeout = wait_timeout
+        self._pending: dict[Any, TaskRequest] = {}
+
+    def _limit(self) -> int:
+        cpus = int(self._ray.cluster_resources().get("CPU", 1))
+        return max(1, cpus * self._in_flight_per_cpu)
+
+    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+        ray = self._ray
+        queue = list(reversed(requests))
+        while queue or self._pending:
+            limit = self._limit()
+            while queue and len(self._pending) < limit:
+                request = queue.pop()
+                self._pending[self._remote.remote(request)] = request
+            ready, _ = ray.wait(list(self._pending), num_returns=1, timeout=self._wait_timeout)
+            for ref in ready:
+                request = self._pending.pop(ref)
+                try:
+                    result: TaskResult = ray.get(ref)
+                except ray.exceptions.RayTaskError as error:
+                    result = failed_result(request, f"task raised: {error.cause!r}")
+                except ray.exceptions.TaskCancelledError:
+                    continue
+                yield result
+
+    def cancel(self) -> None:
+        for ref in list(self._pending):
+            self._ray.cancel(ref, force=True)
+        self._pending.clear()
+
+    def close(self) -> None:
+        self.cancel()
+        if self._owns_cluster:
+            self._ray.shutdown()

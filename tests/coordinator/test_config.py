@@ -1,0 +1,64 @@
+import pytest
+
+from coordinator.config import ConfigError, RunConfig, build_config, parse_value
+
+
+def test_paper_defaults_match_design() -> None:
+    c = RunConfig()
+    assert (c.population_size, c.offspring_size, c.tournament_size) == (200, 200, 20)
+    assert c.learning_budget == 30 and c.survivor_selection == "elitist"
+    assert c.physics == "paper" and c.duration == 30.0 and c.max_evaluations == 1_000_000
+    assert c.inheritance == "darwinian"
+    assert c.mutation.sigma == 0.1 and c.mutation.max_changed == 3
+
+
+def test_evaluation_budget_gives_the_papers_generation_counts() -> None:
+    learning = build_config()
+    assert learning.last_generation == 165  # 166 generations counting the initial one
+    assert learning.evaluations_after(165) == 166 * 30 * 200
+    no_learning = build_config(overrides={"learning_budget": 1})
+    assert no_learning.last_generation == 4999
+    assert no_learning.evaluations_after(4999) == 1_000_000
+
+
+def test_generations_budget_and_the_tighter_of_two() -> None:
+    c = build_config(overrides={"generations": 10, "max_evaluations": None})
+    assert c.last_generation == 10
+    both = build_config(overrides={"generations": 500})
+    assert both.last_generation == 165
+
+
+def test_quick_preset_is_small_and_overridable_key_by_key() -> None:
+    q = build_config(preset="quick", overrides={"population_size": 6, "mutation.sigma": 0.2})
+    assert q.population_size == 6 and q.physics == "fast" and q.mutation.sigma == 0.2
+    assert q.offspring_size == 12
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"population_size": 1}, "population_size: Input should be greater than or equal to 2"),
+        ({"survivor_selection": "steady"}, "survivor_selection: Input should be 'elitist'"),
+        ({"mutation.p_add": 0.9}, "mutation: p_add + p_remove + p_toggle_phase must be 1"),
+        ({"colour": "red"}, "colour: Extra inputs are not permitted"),
+        ({"mutation.bogus": 1}, "mutation.bogus: Extra inputs are not permitted"),
+        ({"max_evaluations": None}, "set max_evaluations or generations"),
+        ({"learning_budget": 0}, "learning_budget: Input should be greater than or equal to 1"),
+        (
+            {"survivor_selection": "generational", "offspring_size": 100},
+            "generational selection needs offspring_size >= population_size",
+        ),
+        ({"max_evaluations": 10}, "max_evaluations (10) is below the initial population"),
+    ],
+)
+def test_invalid_values_are_refused_with_the_field_path(overrides: dict, message: str) -> None:
+    with pytest.raises(ConfigError) as caught:
+        build_config(overrides=overrides)
+    assert message in str(caught.value)
+
+
+def test_unknown_preset_and_set_values() -> None:
+    with pytest.raises(ConfigError, match="preset: must be one of paper, quick"):
+        build_config(preset="huge")
+    assert parse_value("12") == 12 and parse_value("null") is None
+    assert parse_value("elitist") == "elitist" and parse_value("0.5") == 0.5

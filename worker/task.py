@@ -1,0 +1,111 @@
+"""The unit of work a farm runs: one robot, from genome JSON to fitness and samples.
+
+Requests and results are plain frozen dataclasses of JSON-safe values, so they cross Ray's
+object store and land in the database unchanged. A worker holds no state and never touches
+the database. Our own errors (a genome that does not develop, bad settings) come back as a
+flagged failed result: retrying them would fail again. Anything else is left to surface
+through Ray, which retries tasks whose worker process or node died.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from dataclasses import dataclass
+
+import robot
+from worker.learning import LearningSettings, learn
+from worker.presets import get_preset
+from worker.simulation import simulator_for
+
+
+@dataclass(frozen=True, slots=True)
+class TaskRequest:
+    robot_id: int
+    genome: str
+    physics: str
+    duration: float
+    learning_budget: int
+    seed: int
+
+
+@dataclass(frozen=True, slots=True)
+class TaskResult:
+    robot_id: int
+    fitness: float
+    learned_params: tuple[float, ...]
+    evaluations: int
+    unstable_samples: int
+    samples: tuple[tuple[tuple[float, ...], float], ...]
+    simulation_seconds: float
+    optimizer_seconds: float
+    wall_seconds: float
+    node: str
+    failed: bool = False
+    error: str | None = None
+
+
+def failed_result(request: TaskRequest, error: str, wall_seconds: float = 0.0) -> TaskResult:
+    """A robot that could not be evaluated: fitness 0, flagged, its budget still counted."""
+    return TaskResult(
+        robot_id=request.robot_id,
+        fitness=0.0,
+        learned_params=(),
+        evaluations=request.learning_budget,
+        unstable_samples=0,
+        samples=(),
+        simulation_seconds=0.0,
+        optimizer_seconds=0.0,
+        wall_seconds=wall_seconds,
+        node=socket.gethostname(),
+        failed=True,
+        error=error,
+    )
+
+
+def run_task(request: TaskRequest) -> TaskResult:
+    started = time.perf_counter()
+    try:
+        genome = robot.loads(request.genome)
+        preset = get_preset(request.physics).with_duration(request.duration)
+        settings = LearningSettings(budget=request.learning_budget)
+        body = robot.develop(genome)
+    except ValueError as error:  # GenomeError is a ValueError
+        return failed_result(request, str(error), time.perf_counter() - started)
+    x0 = robot.parameters(genome)
+    if not x0:
+        # No hinge: nothing can move, so no simulation; the evaluations still count.
+        return TaskResult(
+            robot_id=request.robot_id,
+            fitness=0.0,
+            learned_params=(),
+            evaluations=request.learning_budget,
+            unstable_samples=0,
+            samples=(),
+            simulation_seconds=0.0,
+            optimizer_seconds=0.0,
+            wall_seconds=time.perf_counter() - started,
+            node=socket.gethostname(),
+        )
+    sim = simulator_for(body, preset)
+    unstable = 0
+
+    def objective(params: object) -> float:
+        nonlocal unstable
+        outcome = sim.evaluate(params)  # type: ignore[arg-type]
+        unstable += outcome.unstable
+        return outcome.fitness
+
+    result = learn(objective, x0, settings=settings, seed=request.seed)
+    return TaskResult(
+        robot_id=request.robot_id,
+        fitness=result.best_fitness,
+        learned_params=result.best_params,
+        evaluations=len(result.samples),
+        unstable_samples=unstable,
+        samples=tuple((s.params, s.fitness) for s in result.samples),
+        simulation_seconds=result.simulation_seconds,
+        optimizer_seconds=result.optimizer_seconds,
+        wall_seconds=time.perf_counter() - started,
+        node=socket.gethostname(),
+    )
