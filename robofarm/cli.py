@@ -13,8 +13,10 @@ from collections.abc import Callable, Sequence
 from typing import NoReturn
 
 import numpy as np
+from sqlalchemy.exc import OperationalError
 
 import robot
+from coordinator.errors import LeaseError
 from worker.presets import PRESETS, get_preset
 
 USAGE_ERROR = 2
@@ -138,6 +140,95 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
+def _sessions(url: str | None):  # type: ignore[no-untyped-def]
+    import db
+
+    engine = db.make_engine(url)
+    db.migrate(engine)
+    return db.session_factory(engine)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from robofarm.runs import create_run, drive
+
+    sessions = _sessions(args.db)
+    run_id = create_run(
+        sessions,
+        preset=args.preset,
+        config_file=args.config,
+        sets=args.set,
+        seed=args.seed,
+        name=args.name,
+    )
+    sys.stderr.write(f"run {run_id} created; resume it with `robofarm resume {run_id}`\n")
+    if args.queue_only:
+        print(run_id)
+        return 0
+    summary = drive(
+        sessions,
+        run_id,
+        local=args.local,
+        ray_address=args.ray_address,
+        progress=not args.json,
+        lease_ttl=args.lease_ttl,
+    )
+    _print_json(summary) if args.json else print(_summary_text(summary))
+    return 0
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    from robofarm.runs import drive
+
+    sessions = _sessions(args.db)
+    summary = drive(
+        sessions,
+        args.run,
+        local=args.local,
+        ray_address=args.ray_address,
+        progress=not args.json,
+        lease_ttl=args.lease_ttl,
+    )
+    _print_json(summary) if args.json else print(_summary_text(summary))
+    return 0
+
+
+def cmd_runs(args: argparse.Namespace) -> int:
+    from robofarm.runs import runs_table
+
+    print(runs_table(_sessions(args.db)))
+    return 0
+
+
+def _summary_text(summary: dict[str, object]) -> str:
+    return (
+        f"run {summary['run']} finished: generation {summary['generation']}, "
+        f"{summary['evaluations']} evaluations, best so far {summary['best_so_far']:.4f} m"
+    )
+
+
+def _add_db(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--db",
+        help="database URL (default: $ROBOFARM_DATABASE_URL or sqlite:///robofarm.sqlite)",
+    )
+
+
+def _add_farm(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
+    )
+    parser.add_argument(
+        "--local", action="store_true", help="evaluate in this process, without Ray"
+    )
+    parser.add_argument("--json", action="store_true", help="print a JSON summary, no bar")
+    parser.add_argument(
+        "--lease-ttl",
+        type=_positive_float,
+        default=60.0,
+        help="seconds after which a silent coordinator's run may be taken over (default 60)",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="robofarm", description=__doc__.splitlines()[0] if __doc__ else None)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -167,6 +258,31 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=cmd_evaluate)
 
+    run = sub.add_parser("run", help="create a run and drive it to its end")
+    run.add_argument("--preset", choices=["quick", "paper"], default="quick")
+    run.add_argument("--config", help="JSON file of config keys (over the preset)")
+    run.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key"
+    )
+    run.add_argument("--seed", type=_seed)
+    run.add_argument("--name", help="a label for the run")
+    run.add_argument(
+        "--queue-only", action="store_true", help="only create the run (status queued)"
+    )
+    _add_db(run)
+    _add_farm(run)
+    run.set_defaults(func=cmd_run)
+
+    resume = sub.add_parser("resume", help="continue a run from the database")
+    resume.add_argument("run", type=_seed, help="run id")
+    _add_db(resume)
+    _add_farm(resume)
+    resume.set_defaults(func=cmd_resume)
+
+    runs = sub.add_parser("runs", help="list the runs in the database")
+    _add_db(runs)
+    runs.set_defaults(func=cmd_runs)
+
     bench = sub.add_parser("bench", help="benchmarks (print JSON)")
     bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity"])
     bench.add_argument("--json", action="store_true", help="one line of JSON")
@@ -185,6 +301,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (UsageError, robot.GenomeError, ValueError) as error:
         sys.stderr.write(f"robofarm: error: {error}\n")
         return USAGE_ERROR
+    except OperationalError as error:
+        reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
+        sys.stderr.write(f"robofarm: error: database: {reason}\n")
+        return 1
+    except LeaseError as error:  # a state of the run, not a bug
+        sys.stderr.write(f"robofarm: error: {error}\n")
+        return 1
     except KeyboardInterrupt:
         sys.stderr.write("robofarm: interrupted\n")
         return 130

@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from robot import Body
 from worker import geometry as geo
-from worker.presets import PhysicsPreset
+from worker.presets import HINGE_CONTACTS, PhysicsPreset
 from worker.terrain import Terrain, TerrainSettings, make_terrain
 
 FloatArray = npt.NDArray[np.float64]
@@ -171,6 +171,7 @@ def build_spec(
                 servo if (part.moves and servo is not None) else owner[module.index]
             )
             centre = pos + rot @ np.array(part.centre)
+            collides = module.kind != "hinge" or part.name in HINGE_CONTACTS[preset.hinge_contacts]
             target.add_geom(
                 name=f"{part.name}{module.index}",
                 type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -178,8 +179,8 @@ def build_spec(
                 pos=(t_rot.T @ (centre - t_pos)).tolist(),
                 quat=_quat(t_rot.T @ rot).tolist(),
                 mass=part.mass,
-                contype=ROBOT_CONTYPE,
-                conaffinity=ROBOT_CONAFFINITY,
+                contype=ROBOT_CONTYPE if collides else 0,
+                conaffinity=ROBOT_CONAFFINITY if collides else 0,
                 friction=[1.0, 0.005, 0.0001],
                 rgba=list(_COLOURS[part.name]),
             )

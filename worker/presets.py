@@ -14,6 +14,14 @@ from typing import Literal
 Integrator = Literal["Euler", "RK4", "implicit", "implicitfast"]
 INTEGRATORS: tuple[str, ...] = ("Euler", "RK4", "implicit", "implicitfast")
 Cone = Literal["pyramidal", "elliptic"]
+# Which boxes of a hinge touch the ground: every one, all but the frame bracket (which sits
+# between the parent and the servo and is thinner than both), or only the end plate.
+HingeContacts = Literal["all", "no_bracket", "end_plate"]
+HINGE_CONTACTS: dict[str, frozenset[str]] = {
+    "all": frozenset({"frame", "servo1", "servo2"}),
+    "no_bracket": frozenset({"servo1", "servo2"}),
+    "end_plate": frozenset({"servo2"}),
+}
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -27,6 +35,7 @@ class PhysicsPreset:
     iterations: int = 100
     ls_iterations: int = 50
     tolerance: float = 1e-8
+    hinge_contacts: HingeContacts = "all"
 
     def __post_init__(self) -> None:
         if self.integrator not in INTEGRATORS:
@@ -45,6 +54,8 @@ class PhysicsPreset:
             )
         if self.cone not in ("pyramidal", "elliptic"):
             raise ValueError("cone: must be pyramidal or elliptic")
+        if self.hinge_contacts not in HINGE_CONTACTS:
+            raise ValueError(f"hinge_contacts: must be one of {', '.join(HINGE_CONTACTS)}")
         if self.iterations < 1 or self.ls_iterations < 1:
             raise ValueError("iterations, ls_iterations: must be at least 1")
 

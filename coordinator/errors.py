@@ -1,0 +1,5 @@
+"""Errors a coordinator reports to its caller (the CLI turns them into one line, exit 1)."""
+
+
+class LeaseError(RuntimeError):
+    """Another coordinator holds this run, took it over, or the run cannot be driven."""

@@ -1,0 +1,334 @@
+"""Driving one run from the database: claim it, evaluate, select, record, resume.
+
+The database is the run's memory. Every robot is written as ``pending`` before it is
+dispatched and gets its result the moment it returns; a generation's survivors and
+statistics are written in one transaction. A coordinator killed at any point is replaced
+by one that rebuilds the state from those rows and re-dispatches only what has no result:
+because every random choice is keyed by (seed, generation, index), the finished run is
+identical to one never interrupted.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import threading
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass
+from functools import partial
+from typing import TypeVar
+
+from sqlalchemy.orm import Session, sessionmaker
+
+import db
+import robot
+from coordinator.config import RunConfig
+from coordinator.dispatch import Dispatcher
+from coordinator.diversity import mean_pairwise_distance
+from coordinator.errors import LeaseError
+from coordinator.evolution import Evolution, EvolutionState, Individual
+from worker.task import TaskRequest, TaskResult
+
+
+@dataclass(frozen=True, slots=True)
+class Progress:
+    """What a progress bar or the API shows while a run goes on."""
+
+    run_id: int
+    generation: int
+    last_generation: int
+    robots_done: int
+    robots_total: int
+    evaluations: int
+    max_evaluations: int
+    best_so_far: float | None
+    diversity: float | None
+
+
+ProgressCallback = Callable[[Progress], None]
+T = TypeVar("T")
+
+
+def default_owner() -> str:
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+
+
+class _Heartbeat:
+    """Renews the lease in the background, so long evaluations never let it expire."""
+
+    def __init__(
+        self, sessions: sessionmaker[Session], run_id: int, owner: str, ttl: float
+    ) -> None:
+        self._sessions, self._run_id, self._owner, self._ttl = sessions, run_id, owner, ttl
+        self._stop = threading.Event()
+        self.lost = threading.Event()
+        self._thread = threading.Thread(target=self._loop, name="lease-heartbeat", daemon=True)
+
+    def __enter__(self) -> _Heartbeat:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def _loop(self) -> None:
+        while not self._stop.wait(self._ttl / 3):
+            try:
+                renewed = db.with_retries(self._renew)
+            except db.TransientError:
+                continue  # the next beat tries again; the lease has ttl/3 slack left
+            if not renewed:
+                self.lost.set()
+                return
+
+    def _renew(self) -> bool:
+        with self._sessions() as session:
+            ok = db.renew_lease(session, self._run_id, self._owner, self._ttl)
+            session.commit()
+            return ok
+
+
+class Coordinator:
+    def __init__(
+        self,
+        *,
+        sessions: sessionmaker[Session],
+        dispatcher: Dispatcher,
+        owner: str | None = None,
+        lease_ttl: float = 60.0,
+        progress: ProgressCallback | None = None,
+    ) -> None:
+        if lease_ttl <= 0:
+            raise ValueError(f"lease_ttl: must be > 0 s, got {lease_ttl}")
+        self.sessions = sessions
+        self.dispatcher = dispatcher
+        self.owner = owner or default_owner()
+        self.lease_ttl = lease_ttl
+        self.progress = progress
+        self._diversity_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="diversity")
+        self._diversity: dict[int, float] = {}
+        self._generation_started = time.perf_counter()
+
+    # -- database helpers: each call is one short transaction, retried when transient --
+    def _tx(self, fn: Callable[[Session], T]) -> T:
+        def attempt() -> T:
+            with self.sessions() as session:
+                out = fn(session)
+                session.commit()
+                return out
+
+        return db.with_retries(attempt)
+
+    def run(self, run_id: int) -> EvolutionState:
+        """Drive ``run_id`` to its end (or resume it); returns the final state."""
+        claimed = self._tx(lambda s: db.claim_run(s, run_id, self.owner, self.lease_ttl))
+        if not claimed:
+            raise LeaseError(f"run {run_id}: held by another coordinator, finished, or missing")
+        row = self._tx(lambda s: db.get_run(s, run_id))
+        if row is None:
+            raise LeaseError(f"run {run_id}: does not exist")
+        config = RunConfig.model_validate(row.config)
+        evolution = Evolution(config=config)
+        try:
+            with _Heartbeat(self.sessions, run_id, self.owner, self.lease_ttl) as heartbeat:
+                state = self._drive(run_id, evolution, heartbeat)
+                self._catch_up_diversity(run_id)
+                self._diversity_pool.shutdown(wait=True)
+            self._tx(lambda s: db.set_run_status(s, run_id, "finished"))
+        finally:
+            self._diversity_pool.shutdown(wait=True)
+            self._tx(lambda s: db.release_lease(s, run_id, self.owner))
+        return state
+
+    def _drive(self, run_id: int, evolution: Evolution, heartbeat: _Heartbeat) -> EvolutionState:
+        state = self._restore(run_id, evolution)
+        if state is None:
+            self._generation_started = time.perf_counter()
+            initial = evolution.initial_population()
+            evaluated = self._evaluate(run_id, evolution, 0, initial, None, heartbeat)
+            state = evolution.start(evaluated)
+            self._finish_generation(run_id, evolution, state)
+        else:
+            self._catch_up_diversity(run_id)
+        while not evolution.done(state):
+            self._generation_started = time.perf_counter()
+            offspring = evolution.ask(state)
+            evaluated = self._evaluate(
+                run_id, evolution, state.generation + 1, offspring, state, heartbeat
+            )
+            state = evolution.tell(state, evaluated)
+            self._finish_generation(run_id, evolution, state)
+        return state
+
+    def _restore(self, run_id: int, evolution: Evolution) -> EvolutionState | None:
+        def load(session: Session) -> EvolutionState | None:
+            run = db.get_run(session, run_id)
+            if run is None or run.generation < 0:
+                return None
+            members = db.population(session, run_id, run.generation)
+            stats = {s.generation: s for s in db.generation_stats(session, run_id)}
+            return EvolutionState(
+                generation=run.generation,
+                population=tuple(_individual(r) for r in members),
+                best_so_far=stats[run.generation].best_so_far,
+                evaluations=evolution.config.evaluations_after(run.generation),
+            )
+
+        return self._tx(load)
+
+    def _evaluate(
+        self,
+        run_id: int,
+        evolution: Evolution,
+        generation: int,
+        individuals: Sequence[Individual],
+        state: EvolutionState | None,
+        heartbeat: _Heartbeat,
+    ) -> list[Individual]:
+        """Write the generation's robots as pending, dispatch those without a result."""
+        config = evolution.config
+        news = [
+            db.NewRobot(
+                robot_id=i.robot_id,
+                parent_id=i.parent_id,
+                generation=generation,
+                genome=robot.dumps(i.genome),
+            )
+            for i in individuals
+        ]
+        self._tx(lambda s: db.add_robots(s, run_id, news))
+        rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
+        done = sum(1 for r in rows if r.status != "pending")
+        index_of = {i.robot_id: n for n, i in enumerate(individuals)}
+        requests = [
+            TaskRequest(
+                robot_id=r.robot_id,
+                genome=r.genome,
+                physics=config.physics,
+                duration=config.duration,
+                learning_budget=config.learning_budget,
+                seed=evolution.learning_seed(generation, index_of[r.robot_id]),
+            )
+            for r in rows
+            if r.status == "pending"
+        ]
+        best = state.best_so_far if state is not None else None
+        self._report(run_id, evolution, generation, done, len(individuals), best)
+        for result in self.dispatcher.run(requests):
+            if heartbeat.lost.is_set():
+                raise LeaseError(f"run {run_id}: lease lost to another coordinator")
+            self._tx(partial(_record, run_id=run_id, result=result))
+            done += 1
+            best = result.fitness if best is None else max(best, result.fitness)
+            self._report(run_id, evolution, generation, done, len(individuals), best)
+        rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
+        by_id = {r.robot_id: r for r in rows}
+        return [_individual(by_id[i.robot_id]) for i in individuals]
+
+    def _finish_generation(self, run_id: int, evolution: Evolution, state: EvolutionState) -> None:
+        summary = state.summary()
+        members = [(ind.robot_id, rank) for rank, ind in enumerate(state.population)]
+        stats = db.GenerationStats(
+            best=summary.best,
+            mean=summary.mean,
+            std=summary.std,
+            best_so_far=summary.best_so_far,
+            wall_seconds=time.perf_counter() - self._generation_started,
+        )
+        self._tx(
+            lambda s: db.write_generation(
+                s, run_id, state.generation, members, stats, summary.evaluations
+            )
+        )
+        trees = [robot.labelled_tree(i.genome) for i in state.population]
+        future = self._diversity_pool.submit(mean_pairwise_distance, trees)
+        future.add_done_callback(partial(self._store_diversity, run_id, state.generation))
+        self._report(
+            run_id,
+            evolution,
+            state.generation,
+            len(state.population),
+            len(state.population),
+            state.best_so_far,
+        )
+
+    def _store_diversity(self, run_id: int, generation: int, future: Future[float]) -> None:
+        value = future.result()
+        self._diversity[generation] = value
+        self._tx(lambda s: db.set_diversity(s, run_id, generation, value))
+
+    def _catch_up_diversity(self, run_id: int) -> None:
+        """Generations whose diversity a killed coordinator never wrote."""
+        missing = self._tx(lambda s: db.generations_missing_diversity(s, run_id))
+        for generation in missing:
+            rows = self._tx(partial(db.population, run_id=run_id, generation=generation))
+            trees = [robot.labelled_tree(robot.loads(r.genome)) for r in rows]
+            value = mean_pairwise_distance(trees)
+            self._diversity[generation] = value
+            self._tx(partial(db.set_diversity, run_id=run_id, generation=generation, value=value))
+
+    def _report(
+        self,
+        run_id: int,
+        evolution: Evolution,
+        generation: int,
+        done: int,
+        total: int,
+        best: float | None,
+    ) -> None:
+        if self.progress is None:
+            return
+        config = evolution.config
+        used = config.evaluations_after(generation - 1) if generation > 0 else 0
+        used += done * config.learning_budget
+        latest = max(self._diversity) if self._diversity else None
+        self.progress(
+            Progress(
+                run_id=run_id,
+                generation=generation,
+                last_generation=config.last_generation,
+                robots_done=done,
+                robots_total=total,
+                evaluations=used,
+                max_evaluations=config.evaluations_after(config.last_generation),
+                best_so_far=best,
+                diversity=self._diversity[latest] if latest is not None else None,
+            )
+        )
+
+
+def _record(session: Session, *, run_id: int, result: TaskResult) -> bool:
+    return db.record_result(session, run_id, result.robot_id, _row(result))
+
+
+def _individual(row: db.RobotRow) -> Individual:
+    if row.fitness is None:
+        raise ValueError(f"robot {row.robot_id}: has no result yet")
+    return Individual(
+        robot_id=row.robot_id,
+        parent_id=row.parent_id,
+        generation=row.generation,
+        genome=robot.loads(row.genome),
+        fitness=row.fitness,
+        learned_params=tuple(row.learned_params or ()),
+    )
+
+
+def _row(result: TaskResult) -> db.RobotResult:
+    return db.RobotResult(
+        fitness=result.fitness,
+        learned_params=list(result.learned_params),
+        evaluations=result.evaluations,
+        unstable_samples=result.unstable_samples,
+        samples=[(list(p), f) for p, f in result.samples],
+        simulation_seconds=result.simulation_seconds,
+        optimizer_seconds=result.optimizer_seconds,
+        wall_seconds=result.wall_seconds,
+        node=result.node,
+        failed=result.failed,
+        error=result.error,
+    )

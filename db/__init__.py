@@ -1,0 +1,130 @@
+"""robofarm's database layer: schema, migrations, sessions and every query.
+
+One database holds many runs. The coordinator writes through these functions only (it
+never writes SQL); the API and users' analysis read the same tables (see docs/schema.md).
+
+Modules, one concept each: ``engine`` (URLs, engines, sessions), ``types`` (portable
+timestamps), ``models`` (the schema), ``migration`` (Alembic upgrades: ``migrate``),
+``rows`` (frozen snapshots in and out), ``queries`` (the reads and writes; the caller owns
+the transaction, see its docstring), ``retry`` (transient-error retries), ``errors``,
+``bench`` (write-path timing).
+"""
+
+from db.bench import bench_writes
+from db.engine import (
+    DEFAULT_DATABASE_URL,
+    ENV_DATABASE_URL,
+    SessionFactory,
+    make_engine,
+    parse_url,
+    resolve_url,
+    session_factory,
+)
+from db.errors import NotFoundError, TransientError
+from db.migration import current_revision, head_revision, migrate
+from db.models import (
+    ROBOT_STATUSES,
+    RUN_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    Base,
+    GenerationStat,
+    PopulationMember,
+    Robot,
+    Run,
+    Sample,
+)
+from db.queries import (
+    add_robots,
+    best_robots,
+    claim_run,
+    claimable_runs,
+    create_run,
+    delete_run,
+    dump_run,
+    generation_stats,
+    generations_missing_diversity,
+    get_robot,
+    get_run,
+    list_runs,
+    pending_robots,
+    population,
+    record_result,
+    record_results,
+    release_lease,
+    renew_lease,
+    robot_samples,
+    robots_of_generation,
+    run_progress,
+    set_diversity,
+    set_run_status,
+    write_generation,
+)
+from db.retry import RETRIED_ERRORS, is_transient, with_retries
+from db.rows import (
+    GenerationStats,
+    GenerationStatsRow,
+    NewRobot,
+    RobotResult,
+    RobotRow,
+    RunRow,
+    SampleRow,
+)
+
+__all__ = [
+    "DEFAULT_DATABASE_URL",
+    "ENV_DATABASE_URL",
+    "RETRIED_ERRORS",
+    "ROBOT_STATUSES",
+    "RUN_STATUSES",
+    "TERMINAL_RUN_STATUSES",
+    "Base",
+    "GenerationStat",
+    "GenerationStats",
+    "GenerationStatsRow",
+    "NewRobot",
+    "NotFoundError",
+    "PopulationMember",
+    "Robot",
+    "RobotResult",
+    "RobotRow",
+    "Run",
+    "RunRow",
+    "Sample",
+    "SampleRow",
+    "SessionFactory",
+    "TransientError",
+    "add_robots",
+    "bench_writes",
+    "best_robots",
+    "claim_run",
+    "claimable_runs",
+    "create_run",
+    "current_revision",
+    "delete_run",
+    "dump_run",
+    "generation_stats",
+    "generations_missing_diversity",
+    "get_robot",
+    "get_run",
+    "head_revision",
+    "is_transient",
+    "list_runs",
+    "make_engine",
+    "migrate",
+    "parse_url",
+    "pending_robots",
+    "population",
+    "record_result",
+    "record_results",
+    "release_lease",
+    "renew_lease",
+    "resolve_url",
+    "robot_samples",
+    "robots_of_generation",
+    "run_progress",
+    "session_factory",
+    "set_diversity",
+    "set_run_status",
+    "with_retries",
+    "write_generation",
+]

@@ -1,0 +1,192 @@
+"""The schema: one database holds many runs, each with its robots, samples and generations.
+
+Typed declarative models (SQLAlchemy 2). Types are chosen to be portable: ``BigInteger``
+for seeds and evaluation counters, ``Double`` for every float (8 bytes on both databases,
+so fitness values round-trip bit for bit and two runs with one seed dump equal), ``JSON``
+for parameter vectors and (``JSONB`` on PostgreSQL, for ``config @> ...`` queries) for the
+run config. Genomes are ``Text`` holding the exact JSON the coordinator produced, because
+resuming and comparing runs relies on that text, not on a re-serialisation of it.
+
+The first Alembic revision creates exactly this metadata; ``tests/db`` checks that
+``compare_metadata`` finds no difference, so a change here needs a new revision.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Final
+
+from sqlalchemy import (
+    JSON,
+    BigInteger,
+    CheckConstraint,
+    Double,
+    ForeignKey,
+    ForeignKeyConstraint,
+    Index,
+    Integer,
+    MetaData,
+    String,
+    Text,
+    UniqueConstraint,
+    text,
+)
+from sqlalchemy.dialects.postgresql import JSONB
+from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+
+from db.types import UTCDateTime, utcnow
+
+__all__ = [
+    "ROBOT_STATUSES",
+    "RUN_STATUSES",
+    "TERMINAL_RUN_STATUSES",
+    "Base",
+    "GenerationStat",
+    "PopulationMember",
+    "Robot",
+    "Run",
+    "Sample",
+]
+
+RUN_STATUSES: Final = ("queued", "running", "finished", "failed", "cancelled")
+TERMINAL_RUN_STATUSES: Final = ("finished", "failed", "cancelled")
+ROBOT_STATUSES: Final = ("pending", "done", "failed")
+
+NAMING_CONVENTION: Final = {
+    "ix": "ix_%(table_name)s_%(column_0_N_name)s",
+    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
+    "ck": "ck_%(table_name)s_%(constraint_name)s",
+    "fk": "fk_%(table_name)s_%(column_0_N_name)s_%(referred_table_name)s",
+    "pk": "pk_%(table_name)s",
+}
+"""Deterministic constraint names, so migrations can refer to them on both databases."""
+
+ConfigJSON = JSON().with_variant(JSONB(), "postgresql")
+
+
+def _in(values: tuple[str, ...]) -> str:
+    return ", ".join(f"'{value}'" for value in values)
+
+
+class Base(DeclarativeBase):
+    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+
+
+class Run(Base):
+    """One evolutionary run. ``generation`` is the last *completed* generation (-1: none),
+    ``evaluations`` the function evaluations spent so far; both advance together in
+    ``write_generation`` so a resumed run knows exactly where to carry on."""
+
+    __tablename__ = "runs"
+    __table_args__ = (
+        CheckConstraint(f"status IN ({_in(RUN_STATUSES)})", name="status"),
+        Index(None, "status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str | None] = mapped_column(String(200))
+    config: Mapped[dict[str, Any]] = mapped_column(ConfigJSON)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16), default="queued", server_default="queued")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    lease_owner: Mapped[str | None] = mapped_column(String(200))
+    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    generation: Mapped[int] = mapped_column(Integer, default=-1, server_default=text("-1"))
+    evaluations: Mapped[int] = mapped_column(BigInteger, default=0, server_default=text("0"))
+    error: Mapped[str | None] = mapped_column(Text)
+
+
+class Robot(Base):
+    """One robot of a run. ``robot_id`` is assigned by the coordinator (deterministic from
+    the run's seed and history), never by the database, so a resumed or repeated run
+    produces the same ids."""
+
+    __tablename__ = "robots"
+    __table_args__ = (
+        CheckConstraint(f"status IN ({_in(ROBOT_STATUSES)})", name="status"),
+        Index(None, "run_id", "generation"),
+        Index(None, "run_id", "status"),
+        Index(None, "run_id", "fitness"),
+    )
+
+    run_id: Mapped[int] = mapped_column(
+        Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
+    robot_id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    parent_id: Mapped[int | None] = mapped_column(Integer)
+    generation: Mapped[int] = mapped_column(Integer)
+    genome: Mapped[str] = mapped_column(Text)
+    status: Mapped[str] = mapped_column(String(16), default="pending", server_default="pending")
+    fitness: Mapped[float | None] = mapped_column(Double)
+    learned_params: Mapped[list[float] | None] = mapped_column(JSON(none_as_null=True))
+    evaluations: Mapped[int | None] = mapped_column(Integer)
+    unstable_samples: Mapped[int] = mapped_column(Integer, default=0, server_default=text("0"))
+    error: Mapped[str | None] = mapped_column(Text)
+    simulation_seconds: Mapped[float | None] = mapped_column(Double)
+    optimizer_seconds: Mapped[float | None] = mapped_column(Double)
+    wall_seconds: Mapped[float | None] = mapped_column(Double)
+    node: Mapped[str | None] = mapped_column(String(255))
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class PopulationMember(Base):
+    """Membership of a generation's population after survivor selection (generation 0:
+    the initial population); ``rank`` 0 is the best."""
+
+    __tablename__ = "population"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["run_id", "robot_id"], ["robots.run_id", "robots.robot_id"], ondelete="CASCADE"
+        ),
+        UniqueConstraint("run_id", "generation", "rank"),
+        # The primary key serves lookups by (run_id, generation); this one serves the
+        # cascade from robots and "in which generations did robot X survive".
+        Index(None, "run_id", "robot_id"),
+    )
+
+    run_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    robot_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    rank: Mapped[int] = mapped_column(Integer)
+
+
+class GenerationStat(Base):
+    """Fitness statistics of one generation's population. ``diversity`` is filled later,
+    off the coordinator's critical path (it needs tree edit distances)."""
+
+    __tablename__ = "generation_stats"
+
+    run_id: Mapped[int] = mapped_column(
+        Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
+    )
+    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
+    best: Mapped[float] = mapped_column(Double)
+    mean: Mapped[float] = mapped_column(Double)
+    std: Mapped[float] = mapped_column(Double)
+    best_so_far: Mapped[float] = mapped_column(Double)
+    diversity: Mapped[float | None] = mapped_column(Double)
+    evaluations: Mapped[int] = mapped_column(BigInteger)
+    wall_seconds: Mapped[float] = mapped_column(Double)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+
+
+class Sample(Base):
+    """Every learning sample of every robot: ``idx`` is its position in the learning loop,
+    so ``ORDER BY idx`` is the robot's learning curve."""
+
+    __tablename__ = "samples"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["run_id", "robot_id"], ["robots.run_id", "robots.robot_id"], ondelete="CASCADE"
+        ),
+    )
+
+    run_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    robot_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    idx: Mapped[int] = mapped_column(Integer, primary_key=True)
+    params: Mapped[list[float]] = mapped_column(JSON)
+    fitness: Mapped[float] = mapped_column(Double)

@@ -1,0 +1,125 @@
+"""Plain frozen snapshots going in and out of the query functions.
+
+Callers never hold ORM objects: a snapshot stays valid after its session is closed, can be
+passed between threads, and cannot be mutated by accident into a write. Field names match
+the columns of ``db.models`` one to one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import datetime
+from typing import Any
+
+__all__ = [
+    "GenerationStats",
+    "GenerationStatsRow",
+    "NewRobot",
+    "RobotResult",
+    "RobotRow",
+    "RunRow",
+    "SampleRow",
+]
+
+
+@dataclass(frozen=True, slots=True)
+class RunRow:
+    id: int
+    name: str | None
+    config: dict[str, Any]
+    seed: int
+    status: str
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    updated_at: datetime
+    generation: int
+    """Last completed generation; -1 before generation 0 is written."""
+    evaluations: int
+    lease_owner: str | None
+    lease_expires_at: datetime | None
+    error: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class RobotRow:
+    run_id: int
+    robot_id: int
+    parent_id: int | None
+    generation: int
+    genome: str
+    """The genome JSON exactly as given to ``add_robots``."""
+    status: str
+    fitness: float | None
+    learned_params: tuple[float, ...] | None
+    evaluations: int | None
+    unstable_samples: int
+    error: str | None
+    simulation_seconds: float | None
+    optimizer_seconds: float | None
+    wall_seconds: float | None
+    node: str | None
+    created_at: datetime
+    finished_at: datetime | None
+
+
+@dataclass(frozen=True, slots=True)
+class SampleRow:
+    idx: int
+    params: tuple[float, ...]
+    fitness: float
+
+
+@dataclass(frozen=True, slots=True)
+class GenerationStatsRow:
+    run_id: int
+    generation: int
+    best: float
+    mean: float
+    std: float
+    best_so_far: float
+    diversity: float | None
+    evaluations: int
+    wall_seconds: float
+    created_at: datetime
+
+
+@dataclass(frozen=True, slots=True)
+class NewRobot:
+    """A robot to insert as ``pending``; ``robot_id`` is chosen by the coordinator."""
+
+    robot_id: int
+    parent_id: int | None
+    generation: int
+    genome: str
+
+
+@dataclass(frozen=True, slots=True)
+class RobotResult:
+    """What a worker reports for one robot. ``samples`` are (params, fitness) pairs in the
+    order the learner evaluated them."""
+
+    fitness: float
+    learned_params: Sequence[float]
+    evaluations: int
+    unstable_samples: int
+    samples: Sequence[tuple[Sequence[float], float]]
+    simulation_seconds: float
+    optimizer_seconds: float
+    wall_seconds: float
+    node: str | None = None
+    failed: bool = False
+    error: str | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class GenerationStats:
+    """Fitness statistics of a generation's population, as the coordinator computed them.
+    Diversity is not here: it is written later with ``set_diversity``."""
+
+    best: float
+    mean: float
+    std: float
+    best_so_far: float
+    wall_seconds: float

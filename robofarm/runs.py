@@ -1,0 +1,145 @@
+"""``robofarm run``, ``runs`` and ``resume``: launching and watching runs from a terminal."""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Sequence
+from typing import Any
+
+from tqdm import tqdm
+
+import db
+from coordinator.config import ConfigError, build_config, parse_value
+from coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
+from coordinator.runner import Coordinator, Progress
+
+
+class ProgressBar:
+    """A tqdm bar over function evaluations, with generation, best and diversity beside it."""
+
+    def __init__(self, *, enabled: bool) -> None:
+        self._bar: tqdm[Any] | None = None
+        self._enabled = enabled
+
+    def __call__(self, progress: Progress) -> None:
+        if not self._enabled:
+            return
+        if self._bar is None:
+            self._bar = tqdm(
+                total=progress.max_evaluations,
+                unit="eval",
+                unit_scale=True,
+                desc=f"run {progress.run_id}",
+                file=sys.stderr,
+                dynamic_ncols=True,
+            )
+        self._bar.n = progress.evaluations
+        best = "-" if progress.best_so_far is None else f"{progress.best_so_far:.3f}"
+        ted = "-" if progress.diversity is None else f"{progress.diversity:.2f}"
+        self._bar.set_postfix_str(
+            f"gen {progress.generation}/{progress.last_generation} "
+            f"robots {progress.robots_done}/{progress.robots_total} best {best} TED {ted}",
+            refresh=False,
+        )
+        self._bar.refresh()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def parse_sets(items: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise ConfigError(f"--set {item!r}: expected key=value")
+        out[key.strip()] = parse_value(value.strip())
+    return out
+
+
+def read_config_file(path: str | None) -> dict[str, Any]:
+    if path is None:
+        return {}
+    try:
+        with open(path, encoding="utf-8") as handle:
+            data = json.load(handle)
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
+    except json.JSONDecodeError as error:
+        raise ConfigError(f"{path}: not valid JSON (line {error.lineno}: {error.msg})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: must hold a JSON object of config keys")
+    return data
+
+
+def make_dispatcher(*, local: bool, ray_address: str | None) -> Dispatcher:
+    if local:
+        return LocalDispatcher()
+    return RayDispatcher(address=ray_address)
+
+
+def drive(
+    sessions: db.SessionFactory,
+    run_id: int,
+    *,
+    local: bool,
+    ray_address: str | None,
+    progress: bool,
+    lease_ttl: float = 60.0,
+) -> dict[str, object]:
+    bar = ProgressBar(enabled=progress)
+    dispatcher = make_dispatcher(local=local, ray_address=ray_address)
+    try:
+        coordinator = Coordinator(
+            sessions=sessions, dispatcher=dispatcher, progress=bar, lease_ttl=lease_ttl
+        )
+        state = coordinator.run(run_id)
+    finally:
+        bar.close()
+        dispatcher.close()
+    summary = state.summary()
+    return {
+        "run": run_id,
+        "generation": state.generation,
+        "evaluations": state.evaluations,
+        "best_so_far": summary.best_so_far,
+        "best": summary.best,
+        "mean": summary.mean,
+    }
+
+
+def create_run(
+    sessions: db.SessionFactory,
+    *,
+    preset: str,
+    config_file: str | None,
+    sets: Sequence[str],
+    seed: int | None,
+    name: str | None,
+) -> int:
+    overrides = parse_sets(sets)
+    if seed is not None:
+        overrides["seed"] = seed
+    config = build_config(preset=preset, base=read_config_file(config_file), overrides=overrides)
+    with sessions() as session:
+        run_id = db.create_run(
+            session, config=config.model_dump(mode="json"), seed=config.seed, name=name
+        )
+        session.commit()
+    return run_id
+
+
+def runs_table(sessions: db.SessionFactory) -> str:
+    with sessions() as session:
+        rows = db.list_runs(session)
+    if not rows:
+        return "no runs yet: start one with `robofarm run --preset quick`"
+    lines = [f"{'id':>4}  {'status':<9}  {'gen':>5}  {'evaluations':>11}  {'seed':>6}  name"]
+    for r in rows:
+        lines.append(
+            f"{r.id:>4}  {r.status:<9}  {r.generation:>5}  {r.evaluations:>11}  {r.seed:>6}  "
+            f"{r.name or ''}"
+        )
+    return "\n".join(lines)

@@ -1,0 +1,92 @@
+"""Shared fixtures: databases (SQLite file, fresh Postgres database) and tiny run configs."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import uuid
+from collections.abc import Iterator
+
+import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.exc import OperationalError
+
+POSTGRES_ADMIN = os.environ.get(
+    "ROBOFARM_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
+)
+
+TINY = {
+    "population_size": 4,
+    "offspring_size": 4,
+    "tournament_size": 2,
+    "learning_budget": 2,
+    "generations": 2,
+    "max_evaluations": None,
+    "physics": "fast",
+    "duration": 1.0,
+}
+
+
+def _postgres_available() -> bool:
+    engine = create_engine(POSTGRES_ADMIN)
+    try:
+        with engine.connect():
+            return True
+    except OperationalError:
+        return False
+    finally:
+        engine.dispose()
+
+
+@pytest.fixture
+def sqlite_url(tmp_path) -> str:  # type: ignore[no-untyped-def]
+    return f"sqlite:///{tmp_path / 'robofarm.sqlite'}"
+
+
+@pytest.fixture
+def postgres_url() -> Iterator[str]:
+    if not _postgres_available():
+        pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
+    name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT")
+    with admin.connect() as conn:
+        conn.execute(text(f'CREATE DATABASE "{name}"'))
+    url = POSTGRES_ADMIN.rsplit("/", 1)[0] + f"/{name}"
+    try:
+        yield url
+    finally:
+        with admin.connect() as conn:
+            conn.execute(
+                text(
+                    "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                    "WHERE datname = :n AND pid <> pg_backend_pid()"
+                ),
+                {"n": name},
+            )
+            conn.execute(text(f'DROP DATABASE IF EXISTS "{name}"'))
+        admin.dispose()
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgres", marks=pytest.mark.postgres)])
+def database_url(request: pytest.FixtureRequest) -> str:
+    name = "sqlite_url" if request.param == "sqlite" else "postgres_url"
+    url: str = request.getfixturevalue(name)
+    return url
+
+
+def robofarm_command() -> list[str]:
+    import sys
+
+    return [sys.executable, "-m", "robofarm"]
+
+
+def run_cli(
+    *args: str, env: dict[str, str] | None = None, timeout: float = 300
+) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [*robofarm_command(), *args],
+        capture_output=True,
+        text=True,
+        env={**os.environ, **(env or {})},
+        timeout=timeout,
+    )

@@ -1,0 +1,145 @@
+"""The runner against a real database: every robot persisted, deterministic, resumable."""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Iterator, Sequence
+
+import pytest
+
+import db
+from coordinator.config import build_config
+from coordinator.dispatch import LocalDispatcher
+from coordinator.runner import Coordinator, LeaseError
+from tests.conftest import TINY
+from worker.task import TaskRequest, TaskResult
+
+
+class ShuffledDispatcher:
+    """Returns each batch's results in a seeded random order, as a farm would."""
+
+    def __init__(self, seed: int) -> None:
+        self._random = random.Random(seed)
+        self._local = LocalDispatcher()
+
+    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+        order = list(requests)
+        self._random.shuffle(order)
+        yield from self._local.run(order)
+
+    def close(self) -> None:
+        return None
+
+
+class Crash(Exception):
+    """Stands in for the coordinator dying after some results are recorded."""
+
+
+class CrashingDispatcher:
+    def __init__(self, after: int) -> None:
+        self.left = after
+        self._local = LocalDispatcher()
+
+    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+        for result in self._local.run(requests):
+            if self.left == 0:
+                raise Crash
+            self.left -= 1
+            yield result
+
+    def close(self) -> None:
+        return None
+
+
+def _new_run(sessions: db.SessionFactory, **overrides: object) -> int:
+    config = build_config(preset="quick", overrides={**TINY, **overrides})
+    with sessions() as session:
+        run_id = db.create_run(
+            session, config=config.model_dump(mode="json"), seed=config.seed, name=None
+        )
+        session.commit()
+    return run_id
+
+
+def _sessions(url: str) -> db.SessionFactory:
+    engine = db.make_engine(url)
+    db.migrate(engine)
+    return db.session_factory(engine)
+
+
+def _dump(sessions: db.SessionFactory, run_id: int) -> dict:
+    with sessions() as session:
+        return db.dump_run(session, run_id)
+
+
+def test_a_run_persists_every_robot_sample_population_and_statistic(database_url: str) -> None:
+    sessions = _sessions(database_url)
+    run_id = _new_run(sessions)
+    state = Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(run_id)
+    assert state.generation == 2
+    with sessions() as session:
+        run = db.get_run(session, run_id)
+        assert run is not None and run.status == "finished" and run.lease_owner is None
+        assert run.generation == 2 and run.evaluations == 3 * 4 * 2
+        robots = [r for g in range(3) for r in db.robots_of_generation(session, run_id, g)]
+        assert [r.robot_id for r in robots] == list(range(12))
+        assert all(r.status == "done" and r.fitness is not None for r in robots)
+        assert all(r.parent_id is None for r in robots[:4])
+        assert all(r.parent_id is not None for r in robots[4:])
+        stats = db.generation_stats(session, run_id)
+        assert [s.generation for s in stats] == [0, 1, 2]
+        assert all(s.diversity is not None and s.diversity >= 0 for s in stats)
+        assert [s.evaluations for s in stats] == [8, 16, 24]
+        best_so_far = [s.best_so_far for s in stats]
+        assert best_so_far == sorted(best_so_far)
+        for g in range(3):
+            members = db.population(session, run_id, g)
+            assert len(members) == 4
+            fitness = [m.fitness for m in members]
+            assert fitness == sorted(fitness, reverse=True)
+    dump = _dump(sessions, run_id)
+    per_robot: dict[int, list[float]] = {}
+    for sample in dump["samples"]:
+        per_robot.setdefault(sample["robot_id"], []).append(sample["fitness"])
+    assert per_robot  # robots with hinges learned
+    for r in dump["robots"]:
+        if r["robot_id"] in per_robot:
+            assert len(per_robot[r["robot_id"]]) == 2
+            assert r["fitness"] == max(per_robot[r["robot_id"]])
+
+
+def test_same_seed_same_database_whatever_the_result_order(sqlite_url: str) -> None:
+    sessions = _sessions(sqlite_url)
+    first = _new_run(sessions, seed=11)
+    second = _new_run(sessions, seed=11)
+    other = _new_run(sessions, seed=12)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(first)
+    Coordinator(sessions=sessions, dispatcher=ShuffledDispatcher(5)).run(second)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(other)
+    assert _dump(sessions, first) == _dump(sessions, second)
+    assert _dump(sessions, first) != _dump(sessions, other)
+
+
+@pytest.mark.parametrize("crash_after", [0, 3, 4, 7, 11])
+def test_a_crashed_run_resumes_to_the_same_database(sqlite_url: str, crash_after: int) -> None:
+    sessions = _sessions(sqlite_url)
+    reference = _new_run(sessions, seed=21)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(reference)
+    run_id = _new_run(sessions, seed=21)
+    crashing = Coordinator(
+        sessions=sessions, dispatcher=CrashingDispatcher(crash_after), lease_ttl=0.3
+    )
+    with pytest.raises(Crash):
+        crashing.run(run_id)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), lease_ttl=0.3).run(run_id)
+    assert _dump(sessions, run_id) == _dump(sessions, reference)
+
+
+def test_a_held_lease_keeps_a_second_coordinator_out(sqlite_url: str) -> None:
+    sessions = _sessions(sqlite_url)
+    run_id = _new_run(sessions)
+    with sessions() as session:
+        assert db.claim_run(session, run_id, "someone-else", 600.0)
+        session.commit()
+    with pytest.raises(LeaseError, match=f"run {run_id}"):
+        Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(run_id)
