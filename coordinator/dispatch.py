@@ -49,6 +49,7 @@ class RayDispatcher:
         self,
         *,
         address: str | None = None,
+        num_cpus: int | None = None,
         max_retries: int = 3,
         in_flight_per_cpu: int = 2,
         wait_timeout: float = 1.0,
@@ -57,6 +58,8 @@ class RayDispatcher:
 
         if max_retries < 0:
             raise ValueError(f"max_retries: must be >= 0, got {max_retries}")
+        if num_cpus is not None and num_cpus < 1:
+            raise ValueError(f"num_cpus: must be >= 1, got {num_cpus}")
         if in_flight_per_cpu < 1:
             raise ValueError(f"in_flight_per_cpu: must be >= 1, got {in_flight_per_cpu}")
         self._ray = ray
@@ -71,6 +74,7 @@ class RayDispatcher:
             if address is None:
                 kwargs["include_dashboard"] = False
                 kwargs["_node_ip_address"] = "127.0.0.1"
+                kwargs["num_cpus"] = num_cpus
             ray.init(address=address, **kwargs)
             self._owns_cluster = True
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)

@@ -97,7 +97,7 @@ def bench_learn(*, seed: int = 0, budget: int = 30) -> dict[str, object]:
     }
 
 
-def bench_fidelity(*, robots: int = 60, seed: int = 0) -> dict[str, object]:
+def bench_fidelity(*, robots: int = 100, seed: int = 0) -> dict[str, object]:
     from robofarm.fidelity import measure
 
     return measure(robots=robots, seed=seed)

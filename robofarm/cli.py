@@ -287,7 +287,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity"])
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=3)
-    bench.add_argument("--robots", type=_positive_int, default=60)
+    bench.add_argument("--robots", type=_positive_int, default=100)
     bench.add_argument("--seed", type=_seed, default=0)
     bench.set_defaults(func=cmd_bench)
     return parser

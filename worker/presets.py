@@ -76,7 +76,11 @@ class PhysicsPreset:
 
 
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
-FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.002)
+# Chosen with `robofarm bench fidelity` over 5 samples of 40-60 robots (README, "Figures"):
+# Euler at 2 ms without bracket contacts ranked robots like paper about as well as paper
+# ranks them against itself under a 1 mm shift, at 8-9x the speed; 2.5 ms and coarser, or
+# implicitfast at 2.5 ms and above, fell below that floor.
+FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.002, hinge_contacts="no_bracket")
 
 PRESETS: dict[str, PhysicsPreset] = {"paper": PAPER, "fast": FAST}
 

@@ -1,0 +1,76 @@
+"""A real local Ray cluster: same database whatever the number of workers."""
+
+from __future__ import annotations
+
+import pytest
+
+import db
+from coordinator.config import build_config
+from coordinator.dispatch import LocalDispatcher, RayDispatcher
+from coordinator.runner import Coordinator
+from tests.conftest import TINY
+from worker.task import TaskRequest
+
+pytestmark = [pytest.mark.ray, pytest.mark.slow]
+
+
+def _run(url: str, dispatcher: object, seed: int) -> dict:
+    engine = db.make_engine(url)
+    db.migrate(engine)
+    sessions = db.session_factory(engine)
+    config = build_config(
+        preset="quick", overrides={**TINY, "seed": seed, "population_size": 6, "offspring_size": 6}
+    )
+    with sessions() as session:
+        run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=seed)
+        session.commit()
+    Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)  # type: ignore[arg-type]
+    with sessions() as session:
+        dump = db.dump_run(session, run_id)
+    engine.dispose()
+    return dump
+
+
+def test_one_or_two_ray_workers_give_the_database_of_a_serial_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    reference = _run(f"sqlite:///{tmp_path / 'serial.sqlite'}", LocalDispatcher(), seed=9)
+    for cpus in (1, 2):
+        dispatcher = RayDispatcher(num_cpus=cpus)
+        try:
+            import ray
+
+            assert ray.cluster_resources()["CPU"] == cpus
+            dump = _run(f"sqlite:///{tmp_path / f'ray{cpus}.sqlite'}", dispatcher, seed=9)
+        finally:
+            dispatcher.close()
+        assert dump == reference
+
+
+def test_task_errors_become_failed_robots_not_retries() -> None:
+    dispatcher = RayDispatcher(num_cpus=1)
+    try:
+        good = TaskRequest(
+            robot_id=1,
+            genome='{"format": "robofarm.genome/1", "core": {}}',
+            physics="fast",
+            duration=1.0,
+            learning_budget=3,
+            seed=1,
+        )
+        ours = TaskRequest(
+            robot_id=2, genome="{broken", physics="fast", duration=1.0, learning_budget=3, seed=1
+        )
+        crash = TaskRequest(
+            robot_id=3,
+            genome=None,
+            physics="fast",
+            duration=1.0,  # type: ignore[arg-type]
+            learning_budget=3,
+            seed=1,
+        )
+        results = {r.robot_id: r for r in dispatcher.run([good, ours, crash])}
+    finally:
+        dispatcher.close()
+    assert not results[1].failed and results[1].fitness == 0.0 and results[1].evaluations == 3
+    assert results[2].failed and "not valid JSON" in (results[2].error or "")
+    assert results[3].failed and "TypeError" in (results[3].error or "")
+    assert results[3].evaluations == 3  # its budget still counts

@@ -1,0 +1,64 @@
+"""The farm's unit of work on real robots: learning against plain evaluation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import robot
+from worker.presets import FAST
+from worker.simulation import evaluate_genome
+from worker.task import TaskRequest, run_task
+
+SHORT = 2.0
+
+
+def _request(genome: robot.Genome, *, budget: int, seed: int = 1) -> TaskRequest:
+    return TaskRequest(
+        robot_id=0,
+        genome=robot.dumps(genome),
+        physics="fast",
+        duration=SHORT,
+        learning_budget=budget,
+        seed=seed,
+    )
+
+
+def _robot(seed: int) -> robot.Genome:
+    return robot.random_genome(np.random.default_rng(seed))
+
+
+def test_first_sample_is_a_plain_evaluation_of_the_genome() -> None:
+    genome = _robot(4)
+    result = run_task(_request(genome, budget=3))
+    plain = evaluate_genome(genome, FAST.with_duration(SHORT)).fitness
+    assert result.samples[0] == (robot.parameters(genome), plain)
+    assert result.fitness == max(f for _, f in result.samples) >= plain
+    assert result.evaluations == 3 and len(result.samples) == 3
+
+
+def test_budget_one_is_a_single_evaluation() -> None:
+    genome = _robot(4)
+    result = run_task(_request(genome, budget=1))
+    assert len(result.samples) == 1 and result.learned_params == robot.parameters(genome)
+    assert type(result.fitness) is float
+
+
+def test_same_seed_same_samples_different_seed_differs() -> None:
+    genome = _robot(6)
+    a = run_task(_request(genome, budget=4, seed=7))
+    b = run_task(_request(genome, budget=4, seed=7))
+    c = run_task(_request(genome, budget=4, seed=8))
+    assert a.samples == b.samples
+    assert a.samples[0] == c.samples[0] and a.samples[1:] != c.samples[1:]
+
+
+@pytest.mark.slow
+def test_learning_beats_the_inherited_parameters_on_most_robots() -> None:
+    """12 random robots, 12 BO samples of 2 s each; measured here: 11 of 12 improved."""
+    improved = 0
+    for seed in range(12):
+        result = run_task(_request(_robot(100 + seed), budget=12, seed=seed))
+        if result.fitness > result.samples[0][1] + 1e-6:
+            improved += 1
+    assert improved >= 9
