@@ -7,10 +7,11 @@ import time
 
 import mujoco
 import numpy as np
+from mujoco import rollout
 
 import robot
 from worker.presets import PRESETS
-from worker.simulation import simulator_for
+from worker.simulation import control_table, simulator_for
 
 
 def bench_robot(*, size: int = 20, min_hinges: int = 6, seed: int = 0) -> robot.Genome:
@@ -23,39 +24,68 @@ def bench_robot(*, size: int = 20, min_hinges: int = 6, seed: int = 0) -> robot.
     raise ValueError(f"size: no random genome of {size} modules with {min_hinges} hinges found")
 
 
-def bench_sim(*, repeats: int = 3, duration: float | None = None) -> dict[str, object]:
-    """Seconds per evaluation, raw ``mj_step(nstep)`` against the full evaluation, per preset."""
+def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, object]:
+    """Seconds per evaluation, raw ``mj_step(nstep)`` against the full evaluation, per preset.
+
+    Both are timed in CPU seconds of this process (``time.process_time``), interleaved, and
+    the fastest repeat of each is kept: on a shared machine wall time mostly measures the
+    neighbours, while the minimum CPU time is the cost of the work itself.
+    """
     genome = bench_robot()
     body = robot.develop(genome)
     params = robot.parameters(genome)
     out: dict[str, object] = {
         "robot": {"modules": body.size, "hinges": body.hinge_count, "mujoco": mujoco.__version__},
         "repeats": repeats,
+        "note": (
+            "raw = mj_step(nstep) of the robot with no control updates (it rests); rollout = "
+            "mujoco.rollout of the evaluation's own per-step controls (the same motion, all "
+            "in C). Moving costs more physics than resting, so evaluation/rollout is the "
+            "project's overhead and evaluation/raw adds the price of walking."
+        ),
     }
     for name, preset in PRESETS.items():
         if duration is not None:
             preset = preset.with_duration(duration)
         sim = simulator_for(body, preset)
         model, data = sim.robot.model, sim.data
+        # The same motion stepped entirely in C: mujoco.rollout with the per-step controls
+        # the evaluation holds for each 20-Hz period. A robot at rest (raw) costs less to
+        # simulate than a walking one, so only this baseline isolates our own overhead.
+        mujoco.mj_resetData(model, data)
+        data.qpos[:] = sim.robot.start_qpos
+        full_physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
+        initial = np.zeros(mujoco.mj_stateSize(model, full_physics))
+        mujoco.mj_getState(model, data, initial, full_physics)
+        table = control_table(sim.robot, np.asarray(params), preset)
+        controls = np.repeat(table, preset.steps_per_control, axis=0)[None]
+        rollout_data = mujoco.MjData(model)
         raw: list[float] = []
         full: list[float] = []
+        same: list[float] = []
         for _ in range(repeats):
-            started = time.perf_counter()
+            started = time.process_time()
+            rollout.rollout(model, rollout_data, initial[None], controls)
+            same.append(time.process_time() - started)
+            started = time.process_time()
             mujoco.mj_resetData(model, data)
             data.qpos[:] = sim.robot.start_qpos
             mujoco.mj_step(model, data, preset.steps)
-            raw.append(time.perf_counter() - started)
-            started = time.perf_counter()
+            raw.append(time.process_time() - started)
+            started = time.process_time()
             sim.evaluate(params)
-            full.append(time.perf_counter() - started)
-        a, b = statistics.median(raw), statistics.median(full)
+            full.append(time.process_time() - started)
+        a, b, c = min(raw), min(full), min(same)
         out[name] = {
             "integrator": preset.integrator,
             "timestep": preset.timestep,
             "steps": preset.steps,
             "raw_mj_step_seconds": round(a, 4),
             "evaluation_seconds": round(b, 4),
+            "evaluation_seconds_median": round(statistics.median(full), 4),
+            "rollout_same_controls_seconds": round(c, 4),
             "ratio_evaluation_to_raw": round(b / a, 4),
+            "ratio_evaluation_to_rollout": round(b / c, 4),
         }
     return out
 

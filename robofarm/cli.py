@@ -10,13 +10,16 @@ import argparse
 import json
 import sys
 from collections.abc import Callable, Sequence
-from typing import NoReturn
+from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
 from sqlalchemy.exc import OperationalError
 
 import robot
 from coordinator.errors import LeaseError
+
+if TYPE_CHECKING:
+    from db import SessionFactory
 from worker.presets import PRESETS, get_preset
 
 USAGE_ERROR = 2
@@ -32,33 +35,32 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(USAGE_ERROR)
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 0, got {value}")
-    return value
+def _whole_number(minimum: int) -> Callable[[str], int]:
+    """An argparse type for whole numbers >= ``minimum``, with a message naming the rule."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = minimum - 1
+        if value < minimum:
+            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}")
+        return value
+
+    return parse
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be a whole number >= 1, got {value}")
-    return value
+_seed = _whole_number(0)
+_positive_int = _whole_number(1)
 
 
 def _positive_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+        value = 0.0
     if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {value}")
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
     return value
 
 
@@ -140,7 +142,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sessions(url: str | None):  # type: ignore[no-untyped-def]
+def _sessions(url: str | None) -> SessionFactory:
     import db
 
     engine = db.make_engine(url)
@@ -149,17 +151,13 @@ def _sessions(url: str | None):  # type: ignore[no-untyped-def]
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from robofarm.runs import create_run, drive
+    from robofarm.runs import create_run, drive, make_config
 
-    sessions = _sessions(args.db)
-    run_id = create_run(
-        sessions,
-        preset=args.preset,
-        config_file=args.config,
-        sets=args.set,
-        seed=args.seed,
-        name=args.name,
+    config = make_config(
+        preset=args.preset, config_file=args.config, sets=args.set, seed=args.seed
     )
+    sessions = _sessions(args.db)
+    run_id = create_run(sessions, config=config, name=args.name)
     sys.stderr.write(f"run {run_id} created; resume it with `robofarm resume {run_id}`\n")
     if args.queue_only:
         print(run_id)

@@ -10,7 +10,7 @@ from typing import Any
 from tqdm import tqdm
 
 import db
-from coordinator.config import ConfigError, build_config, parse_value
+from coordinator.config import ConfigError, RunConfig, build_config, parse_value
 from coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from coordinator.runner import Coordinator, Progress
 
@@ -110,19 +110,17 @@ def drive(
     }
 
 
-def create_run(
-    sessions: db.SessionFactory,
-    *,
-    preset: str,
-    config_file: str | None,
-    sets: Sequence[str],
-    seed: int | None,
-    name: str | None,
-) -> int:
+def make_config(
+    *, preset: str, config_file: str | None, sets: Sequence[str], seed: int | None
+) -> RunConfig:
+    """Validate everything before any database is touched: no half-written runs."""
     overrides = parse_sets(sets)
     if seed is not None:
         overrides["seed"] = seed
-    config = build_config(preset=preset, base=read_config_file(config_file), overrides=overrides)
+    return build_config(preset=preset, base=read_config_file(config_file), overrides=overrides)
+
+
+def create_run(sessions: db.SessionFactory, *, config: RunConfig, name: str | None) -> int:
     with sessions() as session:
         run_id = db.create_run(
             session, config=config.model_dump(mode="json"), seed=config.seed, name=name

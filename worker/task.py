@@ -45,8 +45,11 @@ class TaskResult:
     error: str | None = None
 
 
-def failed_result(request: TaskRequest, error: str, wall_seconds: float = 0.0) -> TaskResult:
-    """A robot that could not be evaluated: fitness 0, flagged, its budget still counted."""
+def unsimulated_result(
+    request: TaskRequest, *, wall_seconds: float = 0.0, error: str | None = None
+) -> TaskResult:
+    """Fitness 0 without a simulation, the budget still counted: a robot without hinges,
+    or (with ``error``) one that could not be evaluated, flagged as failed."""
     return TaskResult(
         robot_id=request.robot_id,
         fitness=0.0,
@@ -58,9 +61,13 @@ def failed_result(request: TaskRequest, error: str, wall_seconds: float = 0.0) -
         optimizer_seconds=0.0,
         wall_seconds=wall_seconds,
         node=socket.gethostname(),
-        failed=True,
+        failed=error is not None,
         error=error,
     )
+
+
+def failed_result(request: TaskRequest, error: str, wall_seconds: float = 0.0) -> TaskResult:
+    return unsimulated_result(request, wall_seconds=wall_seconds, error=error)
 
 
 def run_task(request: TaskRequest) -> TaskResult:
@@ -75,18 +82,7 @@ def run_task(request: TaskRequest) -> TaskResult:
     x0 = robot.parameters(genome)
     if not x0:
         # No hinge: nothing can move, so no simulation; the evaluations still count.
-        return TaskResult(
-            robot_id=request.robot_id,
-            fitness=0.0,
-            learned_params=(),
-            evaluations=request.learning_budget,
-            unstable_samples=0,
-            samples=(),
-            simulation_seconds=0.0,
-            optimizer_seconds=0.0,
-            wall_seconds=time.perf_counter() - started,
-            node=socket.gethostname(),
-        )
+        return unsimulated_result(request, wall_seconds=time.perf_counter() - started)
     sim = simulator_for(body, preset)
     unstable = 0
 

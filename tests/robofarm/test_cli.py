@@ -1,0 +1,105 @@
+"""The command line as users meet it: outputs, determinism, exit codes, one-line errors."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import pytest
+
+import robot
+from tests.conftest import run_cli
+
+
+def test_genome_random_is_the_same_in_any_process_and_valid() -> None:
+    first = run_cli("genome", "random", "--seed", "5")
+    second = run_cli("genome", "random", "--seed", "5")
+    assert first.returncode == 0 and first.stdout == second.stdout
+    genome = robot.loads(first.stdout)
+    assert 15 <= robot.body_size(genome) <= 20
+    assert run_cli("genome", "random", "--seed", "6").stdout != first.stdout
+
+
+def test_genome_mutate_reads_a_file_and_is_deterministic(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "robot.json"
+    path.write_text(run_cli("genome", "random", "--seed", "2").stdout)
+    a = run_cli("genome", "mutate", str(path), "--seed", "9")
+    b = run_cli("genome", "mutate", str(path), "--seed", "9")
+    assert a.returncode == 0 and a.stdout == b.stdout
+    assert robot.loads(a.stdout) != robot.loads(path.read_text())
+
+
+def test_mjcf_loads_in_mujoco(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "robot.json"
+    path.write_text(run_cli("genome", "random", "--seed", "3").stdout)
+    out = run_cli("mjcf", str(path))
+    assert out.returncode == 0
+    model = mujoco.MjModel.from_xml_string(out.stdout)
+    assert model.nu == robot.develop(robot.loads(path.read_text())).hinge_count
+
+
+def test_evaluate_json_with_learning(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "robot.json"
+    path.write_text(run_cli("genome", "random", "--seed", "1").stdout)
+    args = ("evaluate", str(path), "--preset", "fast", "--duration", "1", "--learn", "4")
+    out = run_cli(*args, "--seed", "2", "--json")
+    assert out.returncode == 0, out.stderr
+    report = json.loads(out.stdout)
+    assert report["samples"] == 4 and len(report["sample_fitness"]) == 4
+    assert report["fitness"] == max(report["sample_fitness"])
+    again = json.loads(run_cli(*args, "--seed", "2", "--json").stdout)
+    assert again["sample_fitness"] == report["sample_fitness"]
+    text = run_cli(*args, "--seed", "2")
+    assert "best so far" in text.stdout and text.stdout.strip().endswith("m")
+
+
+@pytest.mark.parametrize(
+    ("args", "stdin", "message"),
+    [
+        (("evaluate", "/no/such/file.json"), None, "/no/such/file.json: cannot read"),
+        (
+            ("evaluate", "-"),
+            '{"format": "robofarm.genome/1", "core": {"front": 3}}',
+            "<stdin>: core.front: must be an object or null",
+        ),
+        (("genome", "random", "--seed", "x"), None, "argument --seed: must be a whole number"),
+        (("genome", "random"), None, "the following arguments are required: --seed"),
+        (("evaluate", "-", "--preset", "turbo"), "{}", "argument --preset: invalid choice"),
+        (("evaluate", "-", "--learn", "0"), "{}", "argument --learn: must be a whole number >= 1"),
+        (
+            ("run", "--set", "population_size=1", "--db", "sqlite:///:memory:"),
+            None,
+            "population_size: Input should be greater than or equal to 2",
+        ),
+        (("run", "--set", "nonsense"), None, "--set 'nonsense': expected key=value"),
+        (("runs", "--db", "mysql+nothing://x"), None, "database url:"),
+        (("bench", "everything"), None, "argument which: invalid choice"),
+    ],
+)
+def test_bad_input_exits_2_with_one_line(
+    args: tuple[str, ...], stdin: str | None, message: str
+) -> None:
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-m", "robofarm", *args],
+        input=stdin,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1, out.stderr
+    assert message in lines[0]
+    assert "Traceback" not in out.stderr
+
+
+def test_runs_lists_created_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url = f"sqlite:///{tmp_path / 'r.sqlite'}"
+    assert "no runs yet" in run_cli("runs", "--db", url).stdout
+    created = run_cli("run", "--queue-only", "--seed", "4", "--name", "demo", "--db", url)
+    assert created.returncode == 0, created.stderr
+    listing = run_cli("runs", "--db", url).stdout
+    assert "queued" in listing and "demo" in listing
