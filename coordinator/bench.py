@@ -8,27 +8,28 @@ apart and then combined:
 
 * the coordinator's own time, by driving a real run (the real ``Coordinator`` on a real
   database) with a stand-in dispatcher that answers at once with realistic results: the
-  generation's wall time *is* then the coordinator's overhead. The stand-in's own time
-  (building the fake results) is measured and taken out;
+  generation's wall time *is* then the coordinator's overhead. Building the fake results
+  is timed and taken out, and the coordinator's transactions are timed too, to say how
+  much of it is the database;
 * one robot's real worker time, once: ``worker.task.run_task`` learning under the run's
   physics preset, exactly what a farm CPU does per robot.
 
 A farm of ``C`` CPUs then needs ``ceil(offspring / C) * per_robot + coordinator`` seconds per
-generation. That adds the coordinator's time as if none of it overlapped the workers,
-which is pessimistic: results are recorded while the rest of the farm still simulates,
-so only the last wave's recording and the work between two dispatches (``serial``) really
-delay the next generation. Both are reported.
+generation. That counts the coordinator's time as if none of it overlapped the workers,
+which is pessimistic: results are recorded while the rest of the farm still simulates, so
+with several waves per generation only the last wave's share really waits.
 
-Only generations after the initial one count (the initial population is made from random
-genomes, not by mutation, and the claim and the first writes come with it); it and the
-final generation's tail (which waits for the last diversity) are reported separately.
+Only generations after the initial one count: a generation is timed from one dispatch to
+the next, which holds one of each of its steps and none of the initial population's random
+genomes. The initial generation and the last one's tail (which waits for the last
+diversity) are reported apart. Diversity runs in the coordinator's background thread; its
+time is reported, with whether the next dispatch started before it was done.
 """
 
 from __future__ import annotations
 
 import math
 import os
-import socket
 import statistics
 import tempfile
 import threading
@@ -40,8 +41,9 @@ from dataclasses import dataclass
 from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
-from sqlalchemy import create_engine, text
+from sqlalchemy import Engine, create_engine, text
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.orm import Session, sessionmaker
 
 import db
 import robot
@@ -121,21 +123,21 @@ class DispatchTiming:
     """One ``run`` call of the stand-in: one generation's dispatch, as the coordinator saw it."""
 
     started: float
-    finished: float | None = None
+    """When the coordinator asked for the generation's results (its requests were ready)."""
     robots: int = 0
     samples: int = 0
     stand_in_seconds: float = 0.0
-    """Building fake results and sleeping: not the coordinator's time, taken out."""
-    recording_seconds: float = 0.0
-    """Between handing a result over and being asked for the next: the coordinator
-    recording it (``record_result``), checking the lease and reporting progress."""
+    """Building fake results (and sleeping): not the coordinator's time, so taken out."""
 
 
 class StandInDispatcher:
-    """A dispatcher that answers every request with ``stand_in_result``, timing each call.
+    """A dispatcher answering every request with ``stand_in_result``, timing each call.
 
-    ``sleep_seconds`` per result can emulate a farm (per-robot time / CPUs); the benchmark
-    uses 0, so the coordinator never waits and its overhead is all that is left.
+    The results of a call are all built before the first is handed over, so that building
+    them never overlaps the coordinator recording them and can be subtracted exactly; they
+    then arrive together, as a farm's last wave does. ``sleep_seconds`` before each result
+    can emulate a farm (per-robot time / CPUs); the benchmark uses 0, so the coordinator
+    never waits and its own work is all that is left.
     """
 
     def __init__(self, *, sleep_seconds: float = 0.0) -> None:
@@ -147,21 +149,39 @@ class StandInDispatcher:
     def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
         timing = DispatchTiming(started=time.perf_counter())
         self.timings.append(timing)
-        for request in requests:
-            began = time.perf_counter()
-            result = stand_in_result(request)
+        results = [stand_in_result(request) for request in requests]
+        timing.stand_in_seconds = time.perf_counter() - timing.started
+        for result in results:
             if self.sleep_seconds:
+                began = time.perf_counter()
                 time.sleep(self.sleep_seconds)
-            handed = time.perf_counter()
-            timing.stand_in_seconds += handed - began
+                timing.stand_in_seconds += time.perf_counter() - began
             timing.robots += 1
             timing.samples += len(result.samples)
             yield result
-            timing.recording_seconds += time.perf_counter() - handed
-        timing.finished = time.perf_counter()
 
     def close(self) -> None:
         return None
+
+
+Transaction = tuple[float, float, str]
+"""(opened, closed, thread name) of one session: one of the coordinator's transactions."""
+
+
+def _timed_sessions(engine: Engine, log: list[Transaction]) -> sessionmaker[Session]:
+    """``db.session_factory(engine)``, but noting each session's lifetime in ``log``: the
+    coordinator opens one session per (retried) transaction, so this is its database time."""
+
+    class TimedSession(Session):
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
+            self.opened = time.perf_counter()
+
+        def close(self) -> None:
+            super().close()
+            log.append((self.opened, time.perf_counter(), threading.current_thread().name))
+
+    return sessionmaker(bind=engine, expire_on_commit=False, class_=TimedSession)
 
 
 class _TimedPool(ThreadPoolExecutor):
@@ -193,9 +213,11 @@ def measure_worker(
     """One robot's real learning run, as a farm CPU does it, scaled to ``budget`` samples.
 
     The robot is the one ``robofarm bench sim`` times (20 modules), so the figures agree.
-    With ``samples < budget`` the time is scaled linearly: simulation is linear in the
-    samples, the optimizer (a few % of the time) grows faster, so the estimate is a little
-    low, which makes the coordinator's share look a little worse, not better.
+    The time is the smaller of wall and CPU time: a farm task has its CPU to itself, while
+    on a shared machine the wall time mostly measures the neighbours. With
+    ``samples < budget`` it is scaled linearly: simulation is linear in the samples, the
+    optimizer (a few % of the time) grows faster, so the estimate is a little low, which
+    makes the coordinator's share look a little worse, not better.
     """
     from robofarm.benchmarks import bench_robot
 
@@ -208,19 +230,23 @@ def measure_worker(
         learning_budget=samples,
         seed=seed,
     )
+    cpu = time.process_time()
     result = run_task(request)
+    cpu = time.process_time() - cpu
     if result.failed:
-        raise ValueError(f"worker: the benchmark robot failed to evaluate: {result.error}")
+        raise RuntimeError(f"worker: the benchmark robot failed to evaluate: {result.error}")
     body = robot.develop(genome)
+    measured = min(result.wall_seconds, cpu)
     return {
         "robot": {"modules": body.size, "hinges": body.hinge_count},
         "physics": physics,
         "duration": duration,
         "samples_measured": samples,
-        "measured_seconds": round(result.wall_seconds, 3),
+        "wall_seconds": round(result.wall_seconds, 3),
+        "cpu_seconds": round(cpu, 3),
         "simulation_seconds": round(result.simulation_seconds, 3),
         "optimizer_seconds": round(result.optimizer_seconds, 3),
-        "per_robot_seconds": round(result.wall_seconds * budget / samples, 3),
+        "per_robot_seconds": round(measured * budget / samples, 3),
     }
 
 
@@ -232,27 +258,42 @@ def _round(values: Sequence[float], digits: int = 4) -> list[float]:
     return [round(v, digits) for v in values]
 
 
+_WRITER_THREAD = "result-writer"
+"""The runner's thread recording results: with the thread that drives the run, the one
+whose transactions are the coordinator's own work (the lease heartbeat's and the
+diversity thread's run beside it)."""
+
+
 def _drive(url: str, config: RunConfig) -> dict[str, Any]:
-    """Run ``config`` to its end on ``url`` with the stand-in; per-generation timings."""
+    """Run ``config`` to its end on ``url`` with the stand-in; per-generation timings.
+
+    A generation is measured from one dispatch to the next: that interval holds one of
+    each of its steps (recording the results, ``tell``, writing the generation, ``ask``,
+    writing the new robots), and excludes the initial population's random genomes.
+    """
     engine = db.make_engine(url)
+    transactions: list[Transaction] = []
+    own_threads = (threading.current_thread().name, _WRITER_THREAD)
     try:
         db.migrate(engine)
-        sessions = db.session_factory(engine)
+        sessions = _timed_sessions(engine, transactions)
         with sessions() as session:
             run_id = db.create_run(
                 session, config=config.model_dump(mode="json"), seed=config.seed, name="bench"
             )
             session.commit()
+        transactions.clear()
         dispatcher = StandInDispatcher()
         coordinator = Coordinator(sessions=sessions, dispatcher=dispatcher)
-        # Swapped before the run starts (the pool's thread starts on the first submit).
+        # Swapped before the run (a pool starts its thread on the first submit), to time
+        # the diversity computations in the background thread.
         coordinator._diversity_pool.shutdown()
         pool = _TimedPool()
         coordinator._diversity_pool = pool
         started = time.perf_counter()
         coordinator.run(run_id)
         ended = time.perf_counter()
-        with sessions() as session:
+        with db.session_factory(engine)() as session:
             run = db.get_run(session, run_id)
             stats = db.generation_stats(session, run_id)
         dialect = engine.dialect.name
@@ -270,89 +311,89 @@ def _drive(url: str, config: RunConfig) -> dict[str, Any]:
             f"bench: expected {generations} dispatches and diversity computations, "
             f"saw {len(timings)} and {len(diversity)}"
         )
-    finished = [t.finished for t in timings]
-    if any(f is None for f in finished):
-        raise RuntimeError("bench: a dispatch did not run to its end")
-    ends = [float(f) for f in finished if f is not None]
+    starts = [t.started for t in timings]
     own: list[float] = []
-    recording: list[float] = []
-    serial: list[float] = []
+    database: list[float] = []
+    commits: list[int] = []
     diversity_seconds: list[float] = []
+    until_dispatch: list[float] = []
     dispatch_first: list[bool] = []
-    for g in range(1, generations):
-        now = timings[g]
-        own.append(ends[g] - ends[g - 1] - now.stand_in_seconds)
-        recording.append(now.recording_seconds)
-        serial.append(now.started - ends[g - 1])
-        began, done = diversity[g - 1]
+    for g in range(generations - 1):
+        begin, end = starts[g], starts[g + 1]
+        own.append(end - begin - timings[g].stand_in_seconds)
+        mine = [
+            (a, b)
+            for a, b, thread in transactions
+            if begin <= a < end and thread.startswith(own_threads)
+        ]
+        database.append(sum(b - a for a, b in mine))
+        commits.append(len(mine))
+        began, done = diversity[g]
         diversity_seconds.append(done - began)
-        dispatch_first.append(now.started < done)
+        until_dispatch.append(end - began)
+        dispatch_first.append(end < done)
     return {
         "dialect": dialect,
         "generations": generations - 1,
-        "robots_per_generation": timings[-1].robots,
-        "samples_per_generation": timings[-1].samples,
+        "robots_per_generation": timings[0].robots,
+        "samples_per_generation": int(_median([float(t.samples) for t in timings])),
         "coordinator_seconds": own,
-        "recording_seconds": recording,
-        "serial_seconds": serial,
+        "database_seconds": database,
+        "transactions": commits,
         "diversity_seconds": diversity_seconds,
+        "diversity_to_dispatch_seconds": until_dispatch,
         "dispatch_started_before_diversity_finished": dispatch_first,
-        "initial_generation_seconds": ends[0] - started - timings[0].stand_in_seconds,
-        "final_tail_seconds": ended - ends[-1],
-        "stand_in_seconds_per_generation": _median([t.stand_in_seconds for t in timings[1:]]),
+        "initial_seconds": starts[0] - started,
+        "tail_seconds": ended - starts[-1] - timings[-1].stand_in_seconds,
+        "stand_in_seconds": _median([t.stand_in_seconds for t in timings]),
     }
+
+
+def _ratio(own: float, per_robot: float, offspring: int, cpus: int) -> float:
+    """The coordinator's share of a generation on ``cpus`` CPUs, none of it overlapped."""
+    return own / (math.ceil(offspring / cpus) * per_robot + own)
 
 
 def _report(drive: dict[str, Any], per_robot: float, offspring: int) -> dict[str, object]:
     """The figures of one database, for the JSON output."""
     own = _median(drive["coordinator_seconds"])
-    serial = _median(drive["serial_seconds"])
-    recording = _median(drive["recording_seconds"])
+    database = _median(drive["database_seconds"])
     out: dict[str, object] = {
         "dialect": drive["dialect"],
         "coordinator_seconds_per_generation": round(own, 4),
         "per_robot_worker_seconds": round(per_robot, 3),
     }
     for cpus in FARM_CPUS:
-        workers = math.ceil(offspring / cpus) * per_robot
-        out[f"ratio_at_{cpus}_cpus"] = round(own / (workers + own), 5)
+        out[f"ratio_at_{cpus}_cpus"] = round(_ratio(own, per_robot, offspring, cpus), 5)
     out["goal"] = GOAL
-    out["meets_goal_at"] = [
-        cpus
-        for cpus in FARM_CPUS
-        if own / (math.ceil(offspring / cpus) * per_robot + own) <= GOAL
+    out["meets_goal_at_cpus"] = [
+        cpus for cpus in FARM_CPUS if _ratio(own, per_robot, offspring, cpus) <= GOAL
     ]
-    # Overlap-aware: the recording of results that arrive while other robots still run
-    # is hidden; what delays the next generation is the work between two dispatches plus
-    # the recording of the last wave (one wave is min(C, offspring) robots).
-    critical: dict[str, float] = {}
-    for cpus in FARM_CPUS:
-        wave = min(cpus, offspring) / offspring
-        delay = serial + wave * recording
-        workers = math.ceil(offspring / cpus) * per_robot
-        critical[f"ratio_at_{cpus}_cpus"] = round(delay / (workers + delay), 5)
-    out["critical_path"] = {
-        "serial_seconds_per_generation": round(serial, 4),
-        **critical,
+    out["coordinator_budget_seconds_at_goal"] = {
+        f"{cpus}_cpus": round(GOAL / (1 - GOAL) * math.ceil(offspring / cpus) * per_robot, 3)
+        for cpus in FARM_CPUS
     }
     out["breakdown_seconds_per_generation"] = {
-        "recording_results": round(recording, 4),
-        "between_dispatches": round(serial, 4),
-        "other": round(own - recording - serial, 4),
+        "database_transactions": round(database, 4),
+        "selection_mutation_and_the_rest": round(own - database, 4),
+        "transactions": int(_median([float(n) for n in drive["transactions"]])),
     }
     out["per_generation"] = {
         "coordinator_seconds": _round(drive["coordinator_seconds"]),
-        "recording_seconds": _round(drive["recording_seconds"]),
-        "between_dispatches_seconds": _round(drive["serial_seconds"]),
+        "database_seconds": _round(drive["database_seconds"]),
     }
     out["robots_per_generation"] = drive["robots_per_generation"]
     out["samples_per_generation"] = drive["samples_per_generation"]
     out["generations_measured"] = drive["generations"]
-    out["initial_generation_seconds"] = round(drive["initial_generation_seconds"], 4)
-    out["final_tail_seconds"] = round(drive["final_tail_seconds"], 4)
-    out["diversity"] = {
+    out["not_counted_seconds"] = {
+        "initial_population": round(drive["initial_seconds"], 4),
+        "last_generation_and_finish": round(drive["tail_seconds"], 4),
+        "stand_in_results_per_generation": round(drive["stand_in_seconds"], 4),
+    }
+    out["diversity_in_background"] = {
         "seconds_per_generation": round(_median(drive["diversity_seconds"]), 4),
         "per_generation_seconds": _round(drive["diversity_seconds"]),
+        "from_its_start_to_next_dispatch_seconds": _round(drive["diversity_to_dispatch_seconds"]),
         "next_dispatch_started_before_it_finished": drive[
             "dispatch_started_before_diversity_finished"
         ],
@@ -387,14 +428,6 @@ def _sqlite(config: RunConfig) -> dict[str, Any]:
         return _drive(f"sqlite:///{directory}/bench.sqlite", config)
 
 
-def _postgres(admin_url: str, config: RunConfig) -> dict[str, Any]:
-    url, drop = _fresh_postgres(admin_url)
-    try:
-        return _drive(url, config)
-    finally:
-        drop()
-
-
 def bench_coordinator(
     *,
     generations: int = 3,
@@ -410,8 +443,9 @@ def bench_coordinator(
     """The coordinator's share of a generation's wall time, per database (module docstring).
 
     ``postgres_url`` is a server URL allowed to create databases (a fresh one is made and
-    dropped; None skips PostgreSQL). ``worker_samples`` measures the real worker with fewer
-    samples than ``samples`` and scales (quicker); ``per_robot_seconds`` skips measuring it.
+    dropped; None skips PostgreSQL, an unreachable server is reported, not raised).
+    ``worker_samples`` measures the real worker with fewer samples than ``samples`` and
+    scales (quicker); ``per_robot_seconds`` skips measuring it.
     """
     if isinstance(generations, bool) or not isinstance(generations, int) or generations < 1:
         raise ValueError(f"generations: must be an integer >= 1, got {generations!r}")
@@ -444,7 +478,14 @@ def bench_coordinator(
             "duration": config.duration,
             "survivor_selection": config.survivor_selection,
         },
-        "host": {"name": socket.gethostname(), "cpus": os.cpu_count()},
+        "host": {"cpus": os.cpu_count(), "load_average": _load()},
+        "method": (
+            "coordinator: a real run with a stand-in worker that answers at once, from one "
+            "dispatch to the next, median over generations after the initial one; worker: "
+            "one real robot; generation wall time on C CPUs = ceil(offspring / C) * "
+            "per_robot + coordinator, counting none of the coordinator's time as "
+            "overlapped (results recorded while other robots still run are in fact hidden)"
+        ),
     }
     if per_robot_seconds is None:
         worker = measure_worker(
@@ -454,7 +495,7 @@ def bench_coordinator(
             samples=worker_samples or samples,
             seed=seed,
         )
-        per_robot = float(worker["per_robot_seconds"])  # type: ignore[arg-type]
+        per_robot = float(str(worker["per_robot_seconds"]))
         out["worker"] = worker
     else:
         per_robot = per_robot_seconds
@@ -462,7 +503,23 @@ def bench_coordinator(
     if sqlite:
         out["sqlite"] = _report(_sqlite(config), per_robot, config.offspring_size)
     if postgres_url is not None:
-        out["postgres"] = _report(
-            _postgres(postgres_url, config), per_robot, config.offspring_size
-        )
+        try:
+            url, drop = _fresh_postgres(postgres_url)
+        except OperationalError as error:
+            reason = str(error.orig or error).strip().splitlines()[0]
+            out["postgres"] = {"skipped": f"cannot create a database there: {reason}"}
+        else:
+            try:
+                drive = _drive(url, config)
+            finally:
+                drop()
+            out["postgres"] = _report(drive, per_robot, config.offspring_size)
     return out
+
+
+def _load() -> list[float] | None:
+    """The machine's load average: how much the timings were shared with others."""
+    try:
+        return [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        return None

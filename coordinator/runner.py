@@ -10,7 +10,9 @@ identical to one never interrupted.
 
 from __future__ import annotations
 
+import logging
 import os
+import queue
 import socket
 import threading
 import time
@@ -50,6 +52,12 @@ class Progress:
 
 ProgressCallback = Callable[[Progress], None]
 T = TypeVar("T")
+log = logging.getLogger(__name__)
+
+RESULTS_PER_TRANSACTION = 50
+"""At most this many results (1,500 samples with the paper's budget) share a transaction:
+enough that commits stop mattering, few enough that SQLite's write lock is never held for
+long and a retried transaction redoes little."""
 
 
 def default_owner() -> str:
@@ -218,16 +226,27 @@ class Coordinator:
         ]
         best = state.best_so_far if state is not None else None
         self._report(run_id, evolution, generation, done, len(individuals), best)
-        for result in self.dispatcher.run(requests):
-            if heartbeat.lost.is_set():
-                raise LeaseError(f"run {run_id}: lease lost to another coordinator")
-            self._tx(partial(_record, run_id=run_id, result=result))
-            done += 1
-            best = result.fitness if best is None else max(best, result.fitness)
-            self._report(run_id, evolution, generation, done, len(individuals), best)
+        writer = _ResultWriter(self._tx, run_id)
+        dispatched = False
+        try:
+            for result in self.dispatcher.run(requests):
+                if heartbeat.lost.is_set():
+                    raise LeaseError(f"run {run_id}: lease lost to another coordinator")
+                writer.put(result)
+                done += 1
+                best = result.fitness if best is None else max(best, result.fitness)
+                self._report(run_id, evolution, generation, done, len(individuals), best)
+            dispatched = True
+        finally:
+            # Every result handed over is recorded before this returns or raises, as when
+            # each was recorded on arrival; a writer failure while another error is on its
+            # way out is only logged, so that the first error is the one raised.
+            writer.close(raise_error=dispatched)
         rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
         by_id = {r.robot_id: r for r in rows}
-        return [_individual(by_id[i.robot_id]) for i in individuals]
+        # The results come from the database, the run's memory; the genomes need not be
+        # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
+        return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
 
     def _finish_generation(self, run_id: int, evolution: Evolution, state: EvolutionState) -> None:
         summary = state.summary()
@@ -301,18 +320,81 @@ class Coordinator:
         )
 
 
-def _record(session: Session, *, run_id: int, result: TaskResult) -> bool:
-    return db.record_result(session, run_id, result.robot_id, _row(result))
+class _ResultWriter:
+    """Records a generation's results in a background thread, several per transaction.
+
+    One transaction per result costs a connection check and a commit (a disk flush) each:
+    on PostgreSQL about half the coordinator's time per generation, during which it did not
+    collect the next result. Here the coordinator only hands results over; they are written
+    as they queue up, all waiting ones (up to ``RESULTS_PER_TRANSACTION``) in one retried
+    transaction, so results that arrive together (a farm's wave finishing) share a commit,
+    and writing overlaps collecting. Nothing changes in what is stored, or for a killed
+    coordinator: a result handed over but not yet committed is re-dispatched on resume like
+    one still in flight, and gives the same result.
+    """
+
+    def __init__(
+        self, tx: Callable[[Callable[[Session], list[bool]]], list[bool]], run_id: int
+    ) -> None:
+        self._tx = tx
+        self._run_id = run_id
+        self._queue: queue.SimpleQueue[TaskResult | None] = queue.SimpleQueue()
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="result-writer")
+        self._loop = self._pool.submit(self._write_all)
+        self._raised = False
+
+    def put(self, result: TaskResult) -> None:
+        """Queue ``result``; raises here if writing an earlier one failed."""
+        if self._loop.done():
+            self._raised = True
+            self._loop.result()
+        self._queue.put(result)
+
+    def close(self, *, raise_error: bool = True) -> None:
+        """Wait until every queued result is written and stop the thread; then raise the
+        error that stopped the writing, if any (``raise_error``) or log it."""
+        self._queue.put(None)
+        error = self._loop.exception()
+        self._pool.shutdown(wait=True)
+        if error is None or self._raised:
+            return
+        if raise_error:
+            raise error
+        log.warning("recording results failed as well: %r", error)
+
+    def _write_all(self) -> None:
+        stopping = False
+        while not stopping:
+            batch: list[TaskResult] = []
+            item = self._queue.get()
+            while True:
+                if item is None:
+                    stopping = True
+                    break
+                batch.append(item)
+                if len(batch) == RESULTS_PER_TRANSACTION:
+                    break
+                try:
+                    item = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+            if batch:
+                self._tx(partial(_record, run_id=self._run_id, results=tuple(batch)))
 
 
-def _individual(row: db.RobotRow) -> Individual:
+def _record(session: Session, *, run_id: int, results: Sequence[TaskResult]) -> list[bool]:
+    return db.record_results(session, run_id, [(r.robot_id, _row(r)) for r in results])
+
+
+def _individual(row: db.RobotRow, genome: robot.Genome | None = None) -> Individual:
+    """The evaluated robot of ``row``; ``genome``, if given, is ``loads(row.genome)``."""
     if row.fitness is None:
         raise ValueError(f"robot {row.robot_id}: has no result yet")
     return Individual(
         robot_id=row.robot_id,
         parent_id=row.parent_id,
         generation=row.generation,
-        genome=robot.loads(row.genome),
+        genome=robot.loads(row.genome) if genome is None else genome,
         fitness=row.fitness,
         learned_params=tuple(row.learned_params or ()),
     )

@@ -137,3 +137,11 @@ def bench_diversity(*, seed: int = 0) -> dict[str, object]:
     from coordinator.diversity import bench_diversity as run
 
     return dict(run(seed=seed))
+
+
+def bench_coordinator(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
+    """The coordinator's share of a generation (goal <= 1 %), on SQLite and PostgreSQL;
+    ``quick`` times the real worker on 5 samples instead of 30 and scales."""
+    from coordinator.bench import bench_coordinator as run
+
+    return run(worker_samples=5 if quick else None, seed=seed)

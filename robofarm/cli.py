@@ -133,6 +133,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "fidelity": lambda: benchmarks.bench_fidelity(robots=args.robots, seed=args.seed),
         "learn": lambda: benchmarks.bench_learn(seed=args.seed),
         "diversity": lambda: benchmarks.bench_diversity(seed=args.seed),
+        "coordinator": lambda: benchmarks.bench_coordinator(quick=args.quick, seed=args.seed),
     }
     report = runners[args.which]()
     if args.json:
@@ -282,11 +283,14 @@ def build_parser() -> argparse.ArgumentParser:
     runs.set_defaults(func=cmd_runs)
 
     bench = sub.add_parser("bench", help="benchmarks (print JSON)")
-    bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity"])
+    bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity", "coordinator"])
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=3)
     bench.add_argument("--robots", type=_positive_int, default=100)
     bench.add_argument("--seed", type=_seed, default=0)
+    bench.add_argument(
+        "--quick", action="store_true", help="coordinator: time the worker on 5 samples, scaled"
+    )
     bench.set_defaults(func=cmd_bench)
     return parser
 
