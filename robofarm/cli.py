@@ -152,7 +152,7 @@ def _sessions(url: str | None) -> SessionFactory:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from robofarm.runs import create_run, drive, make_config
+    from robofarm.runs import create_run, make_config
 
     config = make_config(
         preset=args.preset, config_file=args.config, sets=args.set, seed=args.seed
@@ -163,6 +163,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.queue_only:
         print(run_id)
         return 0
+    return _drive_and_report(sessions, run_id, args)
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    return _drive_and_report(_sessions(args.db), args.run, args)
+
+
+def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Namespace) -> int:
+    from robofarm.runs import drive
+
     summary = drive(
         sessions,
         run_id,
@@ -171,23 +181,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         progress=not args.json,
         lease_ttl=args.lease_ttl,
     )
-    _print_json(summary) if args.json else print(_summary_text(summary))
-    return 0
-
-
-def cmd_resume(args: argparse.Namespace) -> int:
-    from robofarm.runs import drive
-
-    sessions = _sessions(args.db)
-    summary = drive(
-        sessions,
-        args.run,
-        local=args.local,
-        ray_address=args.ray_address,
-        progress=not args.json,
-        lease_ttl=args.lease_ttl,
-    )
-    _print_json(summary) if args.json else print(_summary_text(summary))
+    if args.json:
+        _print_json(summary)
+    else:
+        print(_summary_text(summary))
     return 0
 
 
@@ -285,7 +282,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="benchmarks (print JSON)")
     bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity", "coordinator"])
     bench.add_argument("--json", action="store_true", help="one line of JSON")
-    bench.add_argument("--repeats", type=_positive_int, default=3)
+    bench.add_argument("--repeats", type=_positive_int, default=5)
     bench.add_argument("--robots", type=_positive_int, default=100)
     bench.add_argument("--seed", type=_seed, default=0)
     bench.add_argument(

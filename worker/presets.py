@@ -76,11 +76,12 @@ class PhysicsPreset:
 
 
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
-# Chosen with `robofarm bench fidelity` over 5 samples of 40-60 robots (README, "Figures"):
-# Euler at 2 ms without bracket contacts ranked robots like paper about as well as paper
-# ranks them against itself under a 1 mm shift, at 8-9x the speed; 2.5 ms and coarser, or
-# implicitfast at 2.5 ms and above, fell below that floor.
-FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.002, hinge_contacts="no_bracket")
+# Chosen with `robofarm bench fidelity` (README, "Figures"). On its 100 robots (seed 0) the
+# floor rho(paper, paper shifted 1 mm) is 0.750; Euler at 1.25 ms without bracket contacts
+# reached 0.793 at 5.5x the speed of paper. Faster candidates fell below the floor there:
+# Euler 1.667 ms 0.589 (7.6x), Euler 2 ms 0.551 (8.8x); on other samples of 40-60 robots
+# Euler 2 ms scored 0.69-0.81 against floors of 0.48-0.77, a coin flip at best.
+FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.00125, hinge_contacts="no_bracket")
 
 PRESETS: dict[str, PhysicsPreset] = {"paper": PAPER, "fast": FAST}
 
