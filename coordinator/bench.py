@@ -146,7 +146,9 @@ class StandInDispatcher:
         self.sleep_seconds = sleep_seconds
         self.timings: list[DispatchTiming] = []
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         timing = DispatchTiming(started=time.perf_counter())
         self.timings.append(timing)
         results = [stand_in_result(request) for request in requests]

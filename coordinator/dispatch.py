@@ -7,6 +7,7 @@ each one the moment it arrives, and determinism never depends on that order.
 from __future__ import annotations
 
 import os
+import threading
 from collections.abc import Iterator, Sequence
 from typing import Any, Protocol
 
@@ -14,7 +15,11 @@ from worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 
 class Dispatcher(Protocol):
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]: ...
+    """Yields results as they complete; stops early, dropping the rest, once ``stop`` is set."""
+
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]: ...
 
     def close(self) -> None: ...
 
@@ -22,8 +27,12 @@ class Dispatcher(Protocol):
 class LocalDispatcher:
     """Evaluates in the calling process, one robot after another (tests, benchmarks)."""
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         for request in requests:
+            if stop is not None and stop.is_set():
+                return
             yield run_task(request)
 
     def close(self) -> None:
@@ -66,16 +75,24 @@ class RayDispatcher:
         self._owns_cluster = False
         if not ray.is_initialized():
             address = address or os.environ.get("RAY_ADDRESS") or None
-            kwargs: dict[str, Any] = {
-                "runtime_env": {"env_vars": SINGLE_THREAD_ENV},
-                "log_to_driver": False,
-                "configure_logging": False,
-            }
+            runtime_env = {"env_vars": SINGLE_THREAD_ENV}
             if address is None:
-                kwargs["include_dashboard"] = False
-                kwargs["_node_ip_address"] = "127.0.0.1"
-                kwargs["num_cpus"] = num_cpus
-            ray.init(address=address, **kwargs)
+                # Embedded: a local Ray of this machine's (or num_cpus) CPUs, on loopback.
+                ray.init(
+                    runtime_env=runtime_env,
+                    log_to_driver=False,
+                    configure_logging=False,
+                    include_dashboard=False,
+                    num_cpus=num_cpus,
+                    _node_ip_address="127.0.0.1",
+                )
+            else:
+                ray.init(
+                    address=address,
+                    runtime_env=runtime_env,
+                    log_to_driver=False,
+                    configure_logging=False,
+                )
             self._owns_cluster = True
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
         self._in_flight_per_cpu = in_flight_per_cpu
@@ -86,10 +103,15 @@ class RayDispatcher:
         cpus = int(self._ray.cluster_resources().get("CPU", 1))
         return max(1, cpus * self._in_flight_per_cpu)
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         ray = self._ray
         queue = list(reversed(requests))
         while queue or self._pending:
+            if stop is not None and stop.is_set():
+                self.cancel()  # a cancelled run frees the farm's CPUs at once
+                return
             limit = self._limit()
             while queue and len(self._pending) < limit:
                 request = queue.pop()

@@ -3,3 +3,7 @@
 
 class LeaseError(RuntimeError):
     """Another coordinator holds this run, took it over, or the run cannot be driven."""
+
+
+class RunCancelled(LeaseError):
+    """The run was cancelled while this coordinator drove it; its tasks were cancelled."""

@@ -30,7 +30,7 @@ import robot
 from coordinator.config import RunConfig
 from coordinator.dispatch import Dispatcher
 from coordinator.diversity import mean_pairwise_distance
-from coordinator.errors import LeaseError
+from coordinator.errors import LeaseError, RunCancelled
 from coordinator.evolution import Evolution, EvolutionState, Individual
 from worker.task import TaskRequest, TaskResult
 
@@ -134,11 +134,18 @@ class Coordinator:
     def run(self, run_id: int) -> EvolutionState:
         """Drive ``run_id`` to its end (or resume it); returns the final state."""
         claimed = self._tx(lambda s: db.claim_run(s, run_id, self.owner, self.lease_ttl))
-        if not claimed:
-            raise LeaseError(f"run {run_id}: held by another coordinator, finished, or missing")
         row = self._tx(lambda s: db.get_run(s, run_id))
         if row is None:
-            raise LeaseError(f"run {run_id}: does not exist")
+            raise LeaseError(f"run {run_id}: no such run in this database")
+        if not claimed:
+            if row.status in db.TERMINAL_RUN_STATUSES:
+                raise LeaseError(f"run {run_id}: is {row.status}, nothing to resume")
+            raise LeaseError(
+                f"run {run_id}: driven by {row.lease_owner} (lease until "
+                f"{row.lease_expires_at:%Y-%m-%d %H:%M:%S} UTC)"
+                if row.lease_expires_at is not None
+                else f"run {run_id}: driven by another coordinator"
+            )
         config = RunConfig.model_validate(row.config)
         evolution = Evolution(config=config)
         try:
@@ -229,24 +236,33 @@ class Coordinator:
         writer = _ResultWriter(self._tx, run_id)
         dispatched = False
         try:
-            for result in self.dispatcher.run(requests):
+            for result in self.dispatcher.run(requests, stop=heartbeat.lost):
+                writer.put(result)  # written once whoever holds the run now: idempotent
                 if heartbeat.lost.is_set():
-                    raise LeaseError(f"run {run_id}: lease lost to another coordinator")
-                writer.put(result)
+                    break
                 done += 1
                 best = result.fitness if best is None else max(best, result.fitness)
                 self._report(run_id, evolution, generation, done, len(individuals), best)
-            dispatched = True
+            dispatched = not heartbeat.lost.is_set()
         finally:
             # Every result handed over is recorded before this returns or raises, as when
             # each was recorded on arrival; a writer failure while another error is on its
             # way out is only logged, so that the first error is the one raised.
             writer.close(raise_error=dispatched)
+        if heartbeat.lost.is_set():
+            self._stop_for(run_id)
         rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
         by_id = {r.robot_id: r for r in rows}
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
         return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
+
+    def _stop_for(self, run_id: int) -> None:
+        """The lease is gone: say whether a user cancelled the run or another took it."""
+        run = self._tx(lambda s: db.get_run(s, run_id))
+        if run is not None and run.status == "cancelled":
+            raise RunCancelled(f"run {run_id}: cancelled; its tasks were cancelled too")
+        raise LeaseError(f"run {run_id}: lease lost to another coordinator")
 
     def _finish_generation(self, run_id: int, evolution: Evolution, state: EvolutionState) -> None:
         summary = state.summary()

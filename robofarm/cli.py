@@ -16,7 +16,7 @@ import numpy as np
 from sqlalchemy.exc import OperationalError
 
 import robot
-from coordinator.errors import LeaseError
+from coordinator.errors import LeaseError, RunCancelled
 
 if TYPE_CHECKING:
     from db import SessionFactory
@@ -154,9 +154,7 @@ def _sessions(url: str | None) -> SessionFactory:
 def cmd_run(args: argparse.Namespace) -> int:
     from robofarm.runs import create_run, make_config
 
-    config = make_config(
-        preset=args.preset, config_file=args.config, sets=args.set, seed=args.seed
-    )
+    config = make_config(preset=args.preset, config_file=args.config, sets=args.set, seed=args.seed)
     sessions = _sessions(args.db)
     run_id = create_run(sessions, config=config, name=args.name)
     sys.stderr.write(f"run {run_id} created; resume it with `robofarm resume {run_id}`\n")
@@ -185,6 +183,22 @@ def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Name
         _print_json(summary)
     else:
         print(_summary_text(summary))
+    return 0
+
+
+def cmd_cancel(args: argparse.Namespace) -> int:
+    import db
+
+    sessions = _sessions(args.db)
+    with sessions() as session:
+        run = db.get_run(session, args.run)
+        if run is None:
+            raise UsageError(f"run: no run {args.run} in this database")
+        if run.status in db.TERMINAL_RUN_STATUSES:
+            raise UsageError(f"run: run {args.run} is already {run.status}")
+        db.set_run_status(session, args.run, "cancelled")
+        session.commit()
+    print(f"run {args.run} cancelled; its coordinator stops and cancels its tasks")
     return 0
 
 
@@ -275,6 +289,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_farm(resume)
     resume.set_defaults(func=cmd_resume)
 
+    cancel = sub.add_parser("cancel", help="cancel a run (its coordinator stops its tasks)")
+    cancel.add_argument("run", type=_seed, help="run id")
+    _add_db(cancel)
+    cancel.set_defaults(func=cmd_cancel)
+
     runs = sub.add_parser("runs", help="list the runs in the database")
     _add_db(runs)
     runs.set_defaults(func=cmd_runs)
@@ -304,6 +323,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
         sys.stderr.write(f"robofarm: error: database: {reason}\n")
         return 1
+    except RunCancelled as error:
+        sys.stderr.write(f"robofarm: {error}\n")
+        return 0
     except LeaseError as error:  # a state of the run, not a bug
         sys.stderr.write(f"robofarm: error: {error}\n")
         return 1

@@ -82,7 +82,9 @@ class RestartingDispatcher:
             subprocess.run(_cluster_command("restart"), capture_output=True, text=True, timeout=60)
         )
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         for result in self._local.run(requests):
             self._count += 1
             if self._count in self._after:

@@ -74,3 +74,53 @@ def test_task_errors_become_failed_robots_not_retries() -> None:
     assert results[2].failed and "not valid JSON" in (results[2].error or "")
     assert results[3].failed and "TypeError" in (results[3].error or "")
     assert results[3].evaluations == 3  # its budget still counts
+
+
+def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import threading
+    import time
+
+    import ray
+
+    from coordinator.errors import RunCancelled
+
+    engine = db.make_engine(f"sqlite:///{tmp_path / 'cancel.sqlite'}")
+    db.migrate(engine)
+    sessions = db.session_factory(engine)
+    config = build_config(
+        preset="quick", overrides={**TINY, "duration": 30.0, "learning_budget": 4}
+    )
+    with sessions() as session:
+        run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=3)
+        session.commit()
+    dispatcher = RayDispatcher(num_cpus=2)
+    outcome: list[BaseException] = []
+
+    def drive() -> None:
+        try:
+            Coordinator(sessions=sessions, dispatcher=dispatcher, lease_ttl=0.9).run(run_id)
+        except RunCancelled as error:
+            outcome.append(error)
+
+    try:
+        thread = threading.Thread(target=drive)
+        thread.start()
+        deadline = time.monotonic() + 120
+        # Ray leaves a resource out of available_resources() once none of it is free.
+        while ray.available_resources().get("CPU", 0.0) > 0.0:  # wait until both CPUs work
+            assert time.monotonic() < deadline, "the run never occupied the farm"
+            time.sleep(0.05)
+        with sessions() as session:
+            db.set_run_status(session, run_id, "cancelled")
+            session.commit()
+        cancelled_at = time.monotonic()
+        thread.join(timeout=30)
+        assert not thread.is_alive() and outcome, "the coordinator did not stop"
+        while ray.available_resources().get("CPU", 0.0) < 2.0:  # the tasks were cancelled
+            assert time.monotonic() - cancelled_at < 10, "tasks kept running after cancel"
+            time.sleep(0.05)
+        # each robot takes 4 x ~0.8 s; a farm freed well before that was cancelled, not drained
+        assert time.monotonic() - cancelled_at < 3.0
+    finally:
+        dispatcher.close()
+        engine.dispose()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import random
+import threading
 from collections.abc import Iterator, Sequence
 
 import pytest
@@ -10,6 +11,7 @@ import pytest
 import db
 from coordinator.config import build_config
 from coordinator.dispatch import LocalDispatcher
+from coordinator.errors import RunCancelled
 from coordinator.runner import Coordinator, LeaseError
 from tests.conftest import TINY
 from worker.task import TaskRequest, TaskResult
@@ -22,7 +24,9 @@ class ShuffledDispatcher:
         self._random = random.Random(seed)
         self._local = LocalDispatcher()
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         order = list(requests)
         self._random.shuffle(order)
         yield from self._local.run(order)
@@ -40,7 +44,9 @@ class CrashingDispatcher:
         self.left = after
         self._local = LocalDispatcher()
 
-    def run(self, requests: Sequence[TaskRequest]) -> Iterator[TaskResult]:
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
         for result in self._local.run(requests):
             if self.left == 0:
                 raise Crash
@@ -143,3 +149,40 @@ def test_a_held_lease_keeps_a_second_coordinator_out(sqlite_url: str) -> None:
         session.commit()
     with pytest.raises(LeaseError, match=f"run {run_id}"):
         Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(run_id)
+
+
+def test_cancelling_a_run_stops_its_coordinator_and_keeps_what_was_done(sqlite_url: str) -> None:
+    sessions = _sessions(sqlite_url)
+    run_id = _new_run(sessions, generations=6)
+
+    class CancelAfter:
+        """Cancels the run (as `robofarm cancel` does) once three robots are back."""
+
+        def __init__(self) -> None:
+            self._local = LocalDispatcher()
+            self.seen = 0
+
+        def run(
+            self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+        ) -> Iterator[TaskResult]:
+            for result in self._local.run(requests, stop=stop):
+                self.seen += 1
+                if self.seen == 3:
+                    with sessions() as session:
+                        db.set_run_status(session, run_id, "cancelled")
+                        session.commit()
+                yield result
+
+        def close(self) -> None:
+            return None
+
+    dispatcher = CancelAfter()
+    with pytest.raises(RunCancelled, match=f"run {run_id}: cancelled"):
+        Coordinator(sessions=sessions, dispatcher=dispatcher, lease_ttl=0.3).run(run_id)
+    assert dispatcher.seen < 4 * 7  # stopped long before the six generations were done
+    with sessions() as session:
+        run = db.get_run(session, run_id)
+        assert run is not None and run.status == "cancelled" and run.lease_owner is None
+        done = [r for r in db.robots_of_generation(session, run_id, 0) if r.status == "done"]
+        assert len(done) >= 3  # what came back before the cancel is kept
+        assert not db.claim_run(session, run_id, "another", 60.0)  # and it stays cancelled

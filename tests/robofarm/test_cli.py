@@ -103,3 +103,16 @@ def test_runs_lists_created_runs(tmp_path) -> None:  # type: ignore[no-untyped-d
     assert created.returncode == 0, created.stderr
     listing = run_cli("runs", "--db", url).stdout
     assert "queued" in listing and "demo" in listing
+
+
+def test_cancel_marks_a_run_and_refuses_twice(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url = f"sqlite:///{tmp_path / 'c.sqlite'}"
+    run_id = run_cli("run", "--queue-only", "--db", url).stdout.strip()
+    first = run_cli("cancel", run_id, "--db", url)
+    assert first.returncode == 0 and f"run {run_id} cancelled" in first.stdout
+    again = run_cli("cancel", run_id, "--db", url)
+    assert again.returncode == 2 and "is already cancelled" in again.stderr
+    assert run_cli("cancel", "99", "--db", url).returncode == 2
+    assert "cancelled" in run_cli("runs", "--db", url).stdout
+    resumed = run_cli("resume", run_id, "--local", "--db", url)
+    assert resumed.returncode == 1 and "is cancelled, nothing to resume" in resumed.stderr

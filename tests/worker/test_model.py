@@ -141,7 +141,7 @@ def test_mjcf_text_loads_in_mujoco_with_the_same_structure() -> None:
     )
     np.testing.assert_allclose(loaded.body_mass, original.body_mass, rtol=1e-5)
     np.testing.assert_allclose(loaded.hfield_data, original.hfield_data, atol=1e-5)
-    assert "<hfield" in text and "integrator=\"RK4\"" in text
+    assert "<hfield" in text and 'integrator="RK4"' in text
 
 
 def test_terrain_is_fixed_with_a_corridor_and_flat_end() -> None:

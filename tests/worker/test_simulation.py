@@ -34,7 +34,10 @@ def test_same_robot_same_fitness_in_another_process() -> None:
         "print(repr(evaluate_genome(g, FAST.with_duration(2.0)).fitness))"
     )
     out = subprocess.run(
-        [sys.executable, "-c", code], input=robot.dumps(genome), capture_output=True, text=True,
+        [sys.executable, "-c", code],
+        input=robot.dumps(genome),
+        capture_output=True,
+        text=True,
         check=True,
     )
     assert float(out.stdout) == here
@@ -73,8 +76,9 @@ def test_control_table_is_the_clipped_sine_at_20_hz() -> None:
     table = control_table(sim.robot, params, PAPER)
     assert table.shape == (600, 3)
     t = np.arange(600) / 20.0
-    np.testing.assert_allclose(table[:, 0], np.clip(np.sin(4 * t + np.pi / 2), -1.0472, 1.0472),
-                               atol=1e-4)
+    np.testing.assert_allclose(
+        table[:, 0], np.clip(np.sin(4 * t + np.pi / 2), -1.0472, 1.0472), atol=1e-4
+    )
     np.testing.assert_allclose(table[:, 1], 0.5 * np.sin(4 * t))
     np.testing.assert_allclose(table[:, 2], 0.5 * np.sin(4 * t + np.pi))
 
