@@ -186,6 +186,26 @@ def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Name
     return 0
 
 
+def cmd_coordinator(args: argparse.Namespace) -> int:
+    from robofarm.runs import serve_runs
+
+    def log(message: str) -> None:
+        sys.stderr.write(f"robofarm coordinator: {message}\n")
+
+    finished = serve_runs(
+        _sessions(args.db),
+        local=args.local,
+        ray_address=args.ray_address,
+        poll_seconds=args.poll,
+        once=args.once,
+        lease_ttl=args.lease_ttl,
+        log=log,
+    )
+    if args.json:
+        _print_json({"finished_runs": finished})
+    return 0
+
+
 def cmd_cancel(args: argparse.Namespace) -> int:
     import db
 
@@ -288,6 +308,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db(resume)
     _add_farm(resume)
     resume.set_defaults(func=cmd_resume)
+
+    daemon = sub.add_parser(
+        "coordinator", help="drive queued and abandoned runs from the database, one by one"
+    )
+    daemon.add_argument(
+        "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
+    )
+    daemon.add_argument("--once", action="store_true", help="return when no run is left to claim")
+    _add_db(daemon)
+    _add_farm(daemon)
+    daemon.set_defaults(func=cmd_coordinator)
 
     cancel = sub.add_parser("cancel", help="cancel a run (its coordinator stops its tasks)")
     cancel.add_argument("run", type=_seed, help="run id")

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from tqdm import tqdm
@@ -12,6 +13,7 @@ from tqdm import tqdm
 import db
 from coordinator.config import ConfigError, RunConfig, build_config, parse_value
 from coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
+from coordinator.errors import LeaseError
 from coordinator.runner import Coordinator, Progress
 
 
@@ -141,3 +143,45 @@ def runs_table(sessions: db.SessionFactory) -> str:
             f"{r.name or ''}"
         )
     return "\n".join(lines)
+
+
+def serve_runs(
+    sessions: db.SessionFactory,
+    *,
+    local: bool,
+    ray_address: str | None,
+    poll_seconds: float,
+    once: bool,
+    lease_ttl: float = 60.0,
+    log: Callable[[str], None] = print,
+) -> int:
+    """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
+
+    Several of these may serve one database: the lease decides who drives which run. With
+    ``once`` it returns when nothing is left to claim; otherwise it polls for new runs.
+    Returns how many runs it drove to their end.
+    """
+    dispatcher = make_dispatcher(local=local, ray_address=ray_address)
+    finished = 0
+    try:
+        while True:
+            with sessions() as session:
+                candidates = db.claimable_runs(session)
+            for run in candidates:
+                log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
+                coordinator = Coordinator(
+                    sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl
+                )
+                try:
+                    state = coordinator.run(run.id)
+                except LeaseError as error:  # taken by another coordinator, or cancelled
+                    log(str(error))
+                    continue
+                finished += 1
+                log(f"run {run.id}: finished at generation {state.generation}")
+            if once and not candidates:
+                return finished
+            if not candidates:
+                time.sleep(poll_seconds)
+    finally:
+        dispatcher.close()

@@ -116,3 +116,22 @@ def test_cancel_marks_a_run_and_refuses_twice(tmp_path) -> None:  # type: ignore
     assert "cancelled" in run_cli("runs", "--db", url).stdout
     resumed = run_cli("resume", run_id, "--local", "--db", url)
     assert resumed.returncode == 1 and "is cancelled, nothing to resume" in resumed.stderr
+
+
+def test_coordinator_drives_queued_runs_to_the_same_result_as_resume(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from tests.conftest import TINY
+
+    url = f"sqlite:///{tmp_path / 'd.sqlite'}"
+    sets = [f"--set={k}={'null' if v is None else v}" for k, v in TINY.items()]
+    ids = [
+        run_cli("run", "--queue-only", "--seed", str(s), "--db", url, *sets).stdout.strip()
+        for s in (1, 2)
+    ]
+    out = run_cli("coordinator", "--once", "--local", "--json", "--db", url)
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == {"finished_runs": 2}
+    assert all(f"run {i}: finished at generation 2" in out.stderr for i in ids)
+    listing = run_cli("runs", "--db", url).stdout
+    assert listing.count("finished") == 2
+    again = run_cli("coordinator", "--once", "--local", "--json", "--db", url)
+    assert json.loads(again.stdout) == {"finished_runs": 0}
