@@ -151,8 +151,10 @@ class Coordinator:
         try:
             with _Heartbeat(self.sessions, run_id, self.owner, self.lease_ttl) as heartbeat:
                 state = self._drive(run_id, evolution, heartbeat)
-                self._catch_up_diversity(run_id)
+                # Let the background diversity finish first, so that only generations a
+                # failed write left without one are computed again here.
                 self._diversity_pool.shutdown(wait=True)
+                self._catch_up_diversity(run_id)
             self._tx(lambda s: db.set_run_status(s, run_id, "finished"))
         finally:
             self._diversity_pool.shutdown(wait=True)
