@@ -49,7 +49,7 @@ import db
 import robot
 from coordinator.config import RunConfig, build_config
 from coordinator.runner import Coordinator
-from worker.task import TaskRequest, TaskResult, run_task
+from worker.task import TaskRequest, TaskResult, run_task, unsimulated_result
 
 __all__ = [
     "DEFAULT_POSTGRES_ADMIN",
@@ -88,18 +88,7 @@ def stand_in_result(request: TaskRequest, *, node: str = "stand-in") -> TaskResu
     genome = robot.loads(request.genome)
     dimension = len(robot.parameters(genome))
     if dimension == 0:
-        return TaskResult(
-            robot_id=request.robot_id,
-            fitness=0.0,
-            learned_params=(),
-            evaluations=request.learning_budget,
-            unstable_samples=0,
-            samples=(),
-            simulation_seconds=0.0,
-            optimizer_seconds=0.0,
-            wall_seconds=0.0,
-            node=node,
-        )
+        return unsimulated_result(request)
     rng = np.random.default_rng(request.seed)
     params: list[list[float]] = rng.random((request.learning_budget, dimension)).tolist()
     fitness: list[float] = rng.gamma(2.0, 0.05, request.learning_budget).tolist()

@@ -10,6 +10,7 @@ from collections.abc import Iterator
 import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.pool import NullPool
 
 POSTGRES_ADMIN = os.environ.get(
     "ROBOFARM_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -27,8 +28,9 @@ TINY = {
 }
 
 
-def _postgres_available() -> bool:
-    engine = create_engine(POSTGRES_ADMIN)
+def postgres_server_up() -> bool:
+    """Whether the server answers now (no pooled connection kept: it may restart)."""
+    engine = create_engine(POSTGRES_ADMIN, poolclass=NullPool, connect_args={"connect_timeout": 2})
     try:
         with engine.connect():
             return True
@@ -45,7 +47,7 @@ def sqlite_url(tmp_path) -> str:  # type: ignore[no-untyped-def]
 
 @pytest.fixture
 def postgres_url() -> Iterator[str]:
-    if not _postgres_available():
+    if not postgres_server_up():
         pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
     name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
     admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT")

@@ -21,14 +21,13 @@ from collections.abc import Iterator, Sequence
 
 import pytest
 from sqlalchemy import create_engine, text
-from sqlalchemy.exc import OperationalError
 from sqlalchemy.pool import NullPool
 
 import db
 from coordinator.config import build_config
 from coordinator.dispatch import LocalDispatcher
 from coordinator.runner import Coordinator
-from tests.conftest import POSTGRES_ADMIN, TINY
+from tests.conftest import POSTGRES_ADMIN, TINY, postgres_server_up
 from worker.task import TaskRequest, TaskResult
 
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
@@ -45,21 +44,10 @@ def _cluster_command(action: str) -> list[str]:
     return ["pg_ctlcluster", "--skip-systemctl-redirect", versions[-1], "main", action]
 
 
-def _server_up() -> bool:
-    engine = create_engine(POSTGRES_ADMIN, poolclass=NullPool, connect_args={"connect_timeout": 2})
-    try:
-        with engine.connect():
-            return True
-    except OperationalError:
-        return False
-    finally:
-        engine.dispose()
-
-
 def _wait_for(up: bool, timeout: float) -> bool:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
-        if _server_up() == up:
+        if postgres_server_up() == up:
             return True
         time.sleep(0.05)
     return False
@@ -103,7 +91,7 @@ class RestartingDispatcher:
 def fresh_postgres_url() -> Iterator[str]:
     """Like conftest's ``postgres_url``, but its admin connections are never pooled: a
     pooled one would be dead after the restart and fail the teardown's DROP DATABASE."""
-    if not _server_up():
+    if not postgres_server_up():
         pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
     name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
     admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)
