@@ -11,6 +11,7 @@ import threading
 from collections.abc import Iterator, Sequence
 from typing import Any, Protocol
 
+from coordinator.errors import FarmError
 from worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 
@@ -87,12 +88,21 @@ class RayDispatcher:
                     _node_ip_address="127.0.0.1",
                 )
             else:
-                ray.init(
-                    address=address,
-                    runtime_env=runtime_env,
-                    log_to_driver=False,
-                    configure_logging=False,
-                )
+                try:
+                    ray.init(
+                        address=address,
+                        runtime_env=runtime_env,
+                        log_to_driver=False,
+                        configure_logging=False,
+                    )
+                except ray.exceptions.AuthenticationError as error:
+                    reason = str(error).strip().splitlines()[0]
+                    raise FarmError(
+                        f"ray cluster at {address} refused this process ({reason}); give it "
+                        "the cluster's token with RAY_AUTH_TOKEN or RAY_AUTH_TOKEN_PATH"
+                    ) from None
+                except ConnectionError as error:
+                    raise FarmError(f"ray cluster at {address}: cannot connect ({error})") from None
             self._owns_cluster = True
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
         self._in_flight_per_cpu = in_flight_per_cpu

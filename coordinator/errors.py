@@ -7,3 +7,7 @@ class LeaseError(RuntimeError):
 
 class RunCancelled(LeaseError):
     """The run was cancelled while this coordinator drove it; its tasks were cancelled."""
+
+
+class FarmError(RuntimeError):
+    """The Ray cluster cannot be joined (unreachable, or it refused our token)."""

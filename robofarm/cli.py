@@ -16,7 +16,7 @@ import numpy as np
 from sqlalchemy.exc import OperationalError
 
 import robot
-from coordinator.errors import LeaseError, RunCancelled
+from coordinator.errors import FarmError, LeaseError, RunCancelled
 
 if TYPE_CHECKING:
     from db import SessionFactory
@@ -357,7 +357,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RunCancelled as error:
         sys.stderr.write(f"robofarm: {error}\n")
         return 0
-    except LeaseError as error:  # a state of the run, not a bug
+    except (LeaseError, FarmError) as error:  # a state of the run or the farm, not a bug
         sys.stderr.write(f"robofarm: error: {error}\n")
         return 1
     except KeyboardInterrupt:

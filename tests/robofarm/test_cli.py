@@ -135,3 +135,36 @@ def test_coordinator_drives_queued_runs_to_the_same_result_as_resume(tmp_path) -
     assert listing.count("finished") == 2
     again = run_cli("coordinator", "--once", "--local", "--json", "--db", url)
     assert json.loads(again.stdout) == {"finished_runs": 0}
+
+
+def test_joining_a_cluster_without_its_token_is_one_line_not_a_traceback(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import os
+
+    url = f"sqlite:///{tmp_path / 'a.sqlite'}"
+    run_id = run_cli("run", "--queue-only", "--db", url).stdout.strip()
+    env = {"HOME": str(tmp_path), "RAY_AUTH_MODE": "token"}  # no token anywhere
+    clean = {k: v for k, v in os.environ.items() if not k.startswith("RAY_AUTH_TOKEN")}
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "robofarm",
+            "resume",
+            run_id,
+            "--ray-address",
+            "127.0.0.1:6399",
+            "--db",
+            url,
+        ],
+        capture_output=True,
+        text=True,
+        env={**clean, **env},
+        timeout=120,
+    )
+    assert out.returncode == 1
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "refused this process" in lines[0] and "RAY_AUTH_TOKEN" in lines[0]
+    assert "queued" in run_cli("runs", "--db", url).stdout  # the run was not touched
