@@ -53,6 +53,10 @@ class RayDispatcher:
 
     Ray retries a task whose worker process or node dies (``max_retries``); an exception
     raised inside the task is not retried (it would fail again) and becomes a failed robot.
+
+    At most one task per CPU of the cluster is in flight by default: a task submitted
+    beyond that queues on the driver's own node and runs there, so a node that joins (or
+    a node with free CPUs) would get no work while the head's queue drains.
     """
 
     def __init__(
@@ -61,7 +65,7 @@ class RayDispatcher:
         address: str | None = None,
         num_cpus: int | None = None,
         max_retries: int = 3,
-        in_flight_per_cpu: int = 2,
+        in_flight_per_cpu: int = 1,
         wait_timeout: float = 1.0,
     ) -> None:
         import ray

@@ -24,13 +24,13 @@ from tests.farm.netns import PYTHON, Host, RayCluster, json_tail
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 SEED = 11
-# Long enough (36 robots of ~0.5 s each) to disturb a node halfway through.
+# Long enough (68 robots of ~0.5 s each) to disturb a node halfway through.
 CONFIG = {
     "population_size": 4,
     "offspring_size": 4,
     "tournament_size": 2,
     "learning_budget": 3,
-    "generations": 8,
+    "generations": 16,
     "max_evaluations": None,
     "physics": "fast",
     "duration": 5.0,
