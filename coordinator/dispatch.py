@@ -12,6 +12,7 @@ from collections.abc import Iterator, Sequence
 from typing import Any, Protocol
 
 from coordinator.errors import FarmError
+from coordinator.rayenv import apply_cluster_env
 from worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 
@@ -79,6 +80,8 @@ class RayDispatcher:
         self._ray = ray
         self._owns_cluster = False
         if not ray.is_initialized():
+            # Before ray.init: the processes it starts inherit this environment.
+            apply_cluster_env(os.environ)
             address = address or os.environ.get("RAY_ADDRESS") or None
             runtime_env = {"env_vars": SINGLE_THREAD_ENV}
             if address is None:

@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session, sessionmaker
 __all__ = [
     "DEFAULT_DATABASE_URL",
     "ENV_DATABASE_URL",
+    "ENV_PASSWORD_FILE",
     "SQLITE_BUSY_TIMEOUT_MS",
     "SessionFactory",
     "make_engine",
@@ -32,6 +33,9 @@ __all__ = [
 ]
 
 ENV_DATABASE_URL = "ROBOFARM_DATABASE_URL"
+ENV_PASSWORD_FILE = "ROBOFARM_DATABASE_PASSWORD_FILE"
+"""A file holding the PostgreSQL password (a Docker secret), so it stays out of the URL,
+the environment and ``ps``; used only when the URL itself carries no password."""
 DEFAULT_DATABASE_URL = "sqlite:///robofarm.sqlite"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 """How long a SQLite writer waits for the lock before ``database is locked`` (30 s)."""
@@ -79,6 +83,7 @@ def parse_url(url: str | URL | None = None) -> URL:
             raise ValueError(f"database url: no database name in {shown!r}")
         if parsed.port is not None and not 0 < parsed.port < 65536:
             raise ValueError(f"database url: port {parsed.port} out of range in {shown!r}")
+        parsed = _with_password_file(parsed)
     elif backend == "sqlite":
         if driver_or_none not in _SQLITE_DRIVERS:
             raise ValueError(
@@ -91,6 +96,20 @@ def parse_url(url: str | URL | None = None) -> URL:
             "(use sqlite:///path or postgresql+psycopg://user@host/db)"
         )
     return parsed
+
+
+def _with_password_file(parsed: URL) -> URL:
+    path = os.environ.get(ENV_PASSWORD_FILE, "").strip()
+    if parsed.password is not None or not path:
+        return parsed
+    try:
+        with open(path, encoding="utf-8") as handle:
+            password = handle.read().strip()
+    except OSError as error:
+        raise ValueError(f"{ENV_PASSWORD_FILE}={path}: cannot read ({error.strerror})") from None
+    if not password:
+        raise ValueError(f"{ENV_PASSWORD_FILE}={path}: the file is empty")
+    return parsed.set(password=password)
 
 
 def _mask(raw: str) -> str:

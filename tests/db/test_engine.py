@@ -71,3 +71,22 @@ def test_session_factory_keeps_objects_usable_after_commit(sessions: db.SessionF
         session.commit()
         row = db.get_run(session, run_id)
     assert row is not None and row.seed == 3
+
+
+def test_postgres_password_comes_from_a_secret_file_unless_the_url_has_one(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    from db.engine import ENV_PASSWORD_FILE, parse_url
+
+    secret = tmp_path / "pg_password"
+    secret.write_text("s3cret\n")
+    monkeypatch.setenv(ENV_PASSWORD_FILE, str(secret))
+    assert parse_url("postgresql://robofarm@postgres/robofarm").password == "s3cret"
+    assert parse_url("postgresql://robofarm:own@postgres/robofarm").password == "own"
+    assert parse_url("sqlite:///x.db").password is None
+    secret.write_text("\n")
+    with pytest.raises(ValueError, match=f"^{ENV_PASSWORD_FILE}=.*empty"):
+        parse_url("postgresql://robofarm@postgres/robofarm")
+    monkeypatch.setenv(ENV_PASSWORD_FILE, str(tmp_path / "missing"))
+    with pytest.raises(ValueError, match=f"^{ENV_PASSWORD_FILE}=.*cannot read"):
+        parse_url("postgresql://robofarm@postgres/robofarm")

@@ -1,0 +1,236 @@
+"""``robofarm node``: start a machine's part of a farm, the same way everywhere.
+
+The docker-compose file, the cluster guide and the topology test all start nodes with these
+commands, so a cluster started by hand behaves like a composed one: Ray's own ``ray start``
+underneath, always with token authentication and robofarm's network settings
+(``coordinator.rayenv``), and on the head, optionally, ``robofarm serve`` (the API and a
+coordinator) once Ray is up.
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from types import FrameType
+
+from coordinator.rayenv import apply_cluster_env
+
+TOKEN_ENV = "RAY_AUTH_TOKEN"
+TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
+READY_LINE = "Ray runtime started"
+
+
+class NodeError(ValueError):
+    """A node cannot start as asked (no token, no ray); one line, exit code 2."""
+
+
+def new_token() -> str:
+    """A token in Ray's own format (``ray get-auth-token --generate``: 32 random bytes, hex)."""
+    return secrets.token_hex(32)
+
+
+def write_token(path: Path) -> None:
+    """Write a new token readable by its owner only; never overwrite one (nodes share it)."""
+    if path.exists():
+        raise NodeError(f"--out: {path} exists; every node of a cluster must share one token")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as handle:
+        handle.write(new_token() + "\n")
+
+
+def check_token(environ: dict[str, str]) -> str:
+    """Where the token comes from, or a NodeError saying how to give one.
+
+    Ray falls back to ``~/.ray/auth_token`` too, but a farm's nodes must agree on one
+    token, so robofarm asks for it explicitly rather than let each machine use its own.
+    """
+    if environ.get(TOKEN_ENV, "").strip():
+        return TOKEN_ENV
+    path = environ.get(TOKEN_PATH_ENV, "").strip()
+    if not path:
+        raise NodeError(
+            f"no Ray token: set {TOKEN_PATH_ENV} to the cluster's token file (create one "
+            f"with `robofarm node token --out FILE`) on every node and client"
+        )
+    try:
+        text = Path(path).read_text(encoding="ascii").strip()
+    except (OSError, UnicodeDecodeError) as error:
+        raise NodeError(f"{TOKEN_PATH_ENV}={path}: cannot read the token ({error})") from None
+    if not text:
+        raise NodeError(f"{TOKEN_PATH_ENV}={path}: the token file is empty")
+    return TOKEN_PATH_ENV
+
+
+def node_environment() -> dict[str, str]:
+    env = dict(os.environ)
+    apply_cluster_env(env)
+    check_token(env)
+    return env
+
+
+def ray_executable() -> str:
+    beside = Path(sys.executable).with_name("ray")
+    if beside.exists():
+        return str(beside)
+    found = shutil.which("ray")
+    if found is None:
+        raise NodeError("ray: the `ray` command is not installed beside robofarm")
+    return found
+
+
+def ray_start_argv(
+    *,
+    head: bool,
+    address: str | None,
+    port: int,
+    num_cpus: int | None,
+    node_ip_address: str | None,
+    temp_dir: str | None,
+) -> list[str]:
+    argv = [ray_executable(), "start", "--block", "--disable-usage-stats"]
+    if head:
+        argv += ["--head", f"--port={port}", "--include-dashboard=false"]
+    else:
+        if not address:
+            raise NodeError("--address: a worker node needs the head's HOST:PORT")
+        argv.append(f"--address={address}")
+    if num_cpus is not None:
+        argv.append(f"--num-cpus={num_cpus}")
+    if node_ip_address:
+        argv.append(f"--node-ip-address={node_ip_address}")
+    if temp_dir:
+        argv.append(f"--temp-dir={temp_dir}")
+    return argv
+
+
+class _Supervisor:
+    """Children that live and die together: when one ends, or a signal comes, all stop."""
+
+    def __init__(self) -> None:
+        self.children: list[subprocess.Popen[str]] = []
+        self.signalled = threading.Event()
+
+    def start(self, argv: Sequence[str], env: dict[str, str]) -> subprocess.Popen[str]:
+        # Own process group: a signal to the group of `ray start` reaches its raylet and GCS.
+        child = subprocess.Popen(
+            list(argv),
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+            start_new_session=True,
+        )
+        self.children.append(child)
+        return child
+
+    def on_signal(self, signum: int, frame: FrameType | None) -> None:
+        self.signalled.set()
+
+    def wait(self, timeout: float = 30.0) -> int:
+        """Until a child ends or a signal comes; then stop every child, SIGKILL after
+        ``timeout``. 0 after a signal, else the exit code of the child that ended first."""
+        first: int | None = None
+        while first is None and not self.signalled.is_set():
+            first = next((c.poll() for c in self.children if c.poll() is not None), None)
+            if first is None:
+                self.signalled.wait(0.2)
+        for child in self.children:
+            if child.poll() is None:
+                _signal_group(child, signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        for child in self.children:
+            try:
+                child.wait(timeout=max(0.1, deadline - time.monotonic()))
+            except subprocess.TimeoutExpired:
+                _signal_group(child, signal.SIGKILL)
+                child.wait()
+        if self.signalled.is_set():
+            return 0
+        return first if first else 1  # a node that ends on its own has failed
+
+
+def _signal_group(child: subprocess.Popen[str], signum: int) -> None:
+    try:
+        os.killpg(child.pid, signum)
+    except ProcessLookupError:
+        return
+
+
+def _echo(child: subprocess.Popen[str], prefix: str, ready: threading.Event | None) -> None:
+    stream = child.stdout
+    if stream is None:
+        return
+    for line in stream:
+        sys.stdout.write(f"{prefix}{line}")
+        sys.stdout.flush()
+        if ready is not None and READY_LINE in line:
+            ready.set()
+
+
+def run_node(
+    *,
+    head: bool,
+    address: str | None,
+    port: int,
+    num_cpus: int | None,
+    node_ip_address: str | None,
+    temp_dir: str | None,
+    serve_argv: Sequence[str] | None,
+    start_timeout: float = 120.0,
+) -> int:
+    """Run ``ray start --block`` (and on a head, ``robofarm serve`` once Ray is up) until
+    SIGTERM/SIGINT or until either ends; returns the exit code to leave with."""
+    env = node_environment()
+    # The address Ray would pick, made explicit: the head's own driver (`robofarm serve`)
+    # must connect under the IP its raylet registered with.
+    node_ip = node_ip_address or _default_node_ip()
+    argv = ray_start_argv(
+        head=head,
+        address=address,
+        port=port,
+        num_cpus=num_cpus,
+        node_ip_address=node_ip,
+        temp_dir=temp_dir,
+    )
+    supervisor = _Supervisor()
+    previous = {
+        signum: signal.signal(signum, supervisor.on_signal)
+        for signum in (signal.SIGTERM, signal.SIGINT)
+    }
+    try:
+        ready = threading.Event()
+        ray_child = supervisor.start(argv, env)
+        threading.Thread(target=_echo, args=(ray_child, "", ready), daemon=True).start()
+        deadline = time.monotonic() + start_timeout
+        while not ready.wait(0.2):
+            if ray_child.poll() is not None or supervisor.signalled.is_set():
+                return supervisor.wait()
+            if time.monotonic() > deadline:
+                sys.stderr.write(f"robofarm node: ray start not ready after {start_timeout} s\n")
+                supervisor.signalled.set()
+                supervisor.wait()
+                return 1
+        if serve_argv is not None:
+            serve_env = dict(env)
+            serve_env["RAY_ADDRESS"] = f"{node_ip}:{port}"
+            serve = supervisor.start(serve_argv, serve_env)
+            threading.Thread(target=_echo, args=(serve, "", None), daemon=True).start()
+        return supervisor.wait()
+    finally:
+        for signum, handler in previous.items():
+            signal.signal(signum, handler)
+
+
+def _default_node_ip() -> str:
+    from ray.util import get_node_ip_address
+
+    return str(get_node_ip_address())  # type: ignore[no-untyped-call]

@@ -1,0 +1,67 @@
+"""``robofarm node``: the commands that start a farm's machines refuse unsafe setups."""
+
+from __future__ import annotations
+
+import os
+import stat
+from pathlib import Path
+
+from tests.conftest import run_cli
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("RAY_")}
+    return {**env, **extra}
+
+
+def test_token_is_new_hex_owner_only_and_never_overwritten(tmp_path: Path) -> None:
+    out = tmp_path / "secrets" / "ray_token"
+    first = run_cli("node", "token", "--out", str(out))
+    assert first.returncode == 0, first.stderr
+    token = out.read_text().strip()
+    assert len(token) == 64 and int(token, 16) >= 0
+    assert stat.S_IMODE(out.stat().st_mode) == 0o600
+    again = run_cli("node", "token", "--out", str(out))
+    assert again.returncode == 2
+    assert again.stderr.count("\n") == 1 and "exists" in again.stderr
+    assert out.read_text().strip() == token
+    printed = run_cli("node", "token").stdout.strip()
+    assert len(printed) == 64 and printed != token
+
+
+def test_a_node_without_a_token_does_not_start(tmp_path: Path) -> None:
+    for role in ("head", "worker"):
+        out = run_cli("node", role, "--address", "10.0.0.1:6379", env=_env(HOME=str(tmp_path)))
+        assert out.returncode == 2
+        assert out.stderr.count("\n") == 1 and "RAY_AUTH_TOKEN_PATH" in out.stderr
+    empty = tmp_path / "empty"
+    empty.write_text("")
+    out = run_cli("node", "head", env=_env(RAY_AUTH_TOKEN_PATH=str(empty)))
+    assert out.returncode == 2 and "empty" in out.stderr
+
+
+def test_a_node_with_auth_switched_off_does_not_start(tmp_path: Path) -> None:
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    out = run_cli(
+        "node", "head", env=_env(RAY_AUTH_TOKEN_PATH=str(token), RAY_AUTH_MODE="disabled")
+    )
+    assert out.returncode == 1
+    assert "RAY_AUTH_MODE=disabled" in out.stderr and "Traceback" not in out.stderr
+
+
+def test_worker_needs_the_heads_address_and_only_the_head_serves(tmp_path: Path) -> None:
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    env = _env(RAY_AUTH_TOKEN_PATH=str(token))
+    out = run_cli("node", "worker", env=env)
+    assert out.returncode == 2 and "--address" in out.stderr
+    out = run_cli("node", "worker", "--address", "h:1", "--serve", env=env)
+    assert out.returncode == 2 and "--serve" in out.stderr
+
+
+def test_env_prints_the_settings_as_exports() -> None:
+    out = run_cli("node", "env")
+    assert out.returncode == 0
+    assert "export RAY_AUTH_MODE=token" in out.stdout
+    assert "export RAY_grpc_client_keepalive_time_ms=" in out.stdout
