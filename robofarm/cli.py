@@ -126,6 +126,12 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _bench_farm(*, quick: bool, seed: int) -> dict[str, object]:
+    from coordinator.farmbench import bench_farm
+
+    return bench_farm(quick=quick, seed=seed)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from robofarm import benchmarks
 
@@ -135,6 +141,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "learn": lambda: benchmarks.bench_learn(seed=args.seed),
         "diversity": lambda: benchmarks.bench_diversity(seed=args.seed),
         "coordinator": lambda: benchmarks.bench_coordinator(quick=args.quick, seed=args.seed),
+        "farm": lambda: _bench_farm(quick=args.quick, seed=args.seed),
     }
     report = runners[args.which]()
     if args.json:
@@ -388,13 +395,17 @@ def build_parser() -> argparse.ArgumentParser:
     node.set_defaults(func=cmd_node)
 
     bench = sub.add_parser("bench", help="benchmarks (print JSON)")
-    bench.add_argument("which", choices=["sim", "fidelity", "learn", "diversity", "coordinator"])
+    bench.add_argument(
+        "which", choices=["sim", "fidelity", "learn", "diversity", "coordinator", "farm"]
+    )
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=5)
     bench.add_argument("--robots", type=_positive_int, default=100)
     bench.add_argument("--seed", type=_seed, default=0)
     bench.add_argument(
-        "--quick", action="store_true", help="coordinator: time the worker on 5 samples, scaled"
+        "--quick",
+        action="store_true",
+        help="coordinator: time the worker on 5 samples, scaled; farm: a tiny run",
     )
     bench.set_defaults(func=cmd_bench)
     return parser

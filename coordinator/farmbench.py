@@ -1,0 +1,244 @@
+"""How well a farm's CPUs are used: throughput at 1 and 2 worker CPUs, and the barrier.
+
+A real run (the real ``Coordinator``, a real SQLite database, real MuJoCo tasks on an
+embedded Ray of ``W`` CPUs) is driven once per worker count with the same seed, so every
+count does exactly the same work. A thin wrapper around the dispatcher timestamps each
+generation's dispatch and each result's arrival; each result carries its task's own wall
+time. Per generation of ``N`` tasks on ``W`` CPUs lasting ``T`` seconds:
+
+* busy = the sum of the tasks' own wall times; idle = ``W * T - busy``;
+* barrier idle: with one task per CPU in flight, the last task is submitted when the
+  ``(N - W)``-th result arrives, so each of the last ``W`` results frees a CPU that then
+  waits for the generation's end: the sum of ``T - arrival`` over those results;
+* the rest of the idle time is the round trip between a result and the next task
+  (Ray scheduling, the result's transfer, the coordinator's bookkeeping).
+
+Generation 0 includes the start of Ray's worker processes and is reported apart; the
+throughput counts the later generations only. ``project`` turns the measured task times
+into the model of docs/cluster.md: a generation as FIFO list scheduling of its tasks on
+``W`` CPUs, with the measured round trip per task.
+"""
+
+from __future__ import annotations
+
+import heapq
+import statistics
+import tempfile
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import db
+from coordinator.config import RunConfig, build_config
+from coordinator.dispatch import Dispatcher, RayDispatcher
+from coordinator.runner import Coordinator
+from worker.task import TaskRequest, TaskResult
+
+
+@dataclass(frozen=True, slots=True)
+class GenerationTiming:
+    tasks: int
+    workers: int
+    wall: float
+    busy: float
+    barrier_idle: float
+    evaluations: int
+    task_seconds: tuple[float, ...]
+
+    @property
+    def idle(self) -> float:
+        return max(0.0, self.workers * self.wall - self.busy)
+
+    @property
+    def round_trip_idle(self) -> float:
+        return max(0.0, self.idle - self.barrier_idle)
+
+    def as_dict(self) -> dict[str, object]:
+        capacity = self.workers * self.wall
+        return {
+            "tasks": self.tasks,
+            "wall_s": round(self.wall, 3),
+            "busy_share": round(self.busy / capacity, 4),
+            "barrier_idle_share": round(self.barrier_idle / capacity, 4),
+            "round_trip_idle_share": round(self.round_trip_idle / capacity, 4),
+            "evaluations": self.evaluations,
+        }
+
+
+def barrier_idle(arrivals: Sequence[float], wall: float, workers: int) -> float:
+    """CPU-seconds the last ``workers`` results leave idle until the generation ends."""
+    tail = sorted(arrivals)[-min(workers, len(arrivals)) :]
+    return sum(wall - a for a in tail)
+
+
+@dataclass
+class TimingDispatcher:
+    """A dispatcher that also records when each generation's results arrive."""
+
+    inner: Dispatcher
+    workers: int
+    generations: list[GenerationTiming] = field(default_factory=list)
+
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
+        start = time.perf_counter()
+        arrivals: list[float] = []
+        results: list[TaskResult] = []
+        for result in self.inner.run(requests, stop=stop):
+            arrivals.append(time.perf_counter() - start)
+            results.append(result)
+            yield result
+        if not results:
+            return
+        wall = max(arrivals)
+        self.generations.append(
+            GenerationTiming(
+                tasks=len(results),
+                workers=self.workers,
+                wall=wall,
+                busy=sum(r.wall_seconds for r in results),
+                barrier_idle=barrier_idle(arrivals, wall, self.workers),
+                evaluations=sum(r.evaluations for r in results),
+                task_seconds=tuple(r.wall_seconds for r in results),
+            )
+        )
+
+    def close(self) -> None:
+        self.inner.close()
+
+
+def bench_config(*, quick: bool, seed: int) -> RunConfig:
+    """Tasks a few times shorter than a real one (30 samples of 30 s) but the same kind."""
+    size = 12 if quick else 50
+    return build_config(
+        preset="quick",
+        overrides={
+            "seed": seed,
+            "population_size": size,
+            "offspring_size": size,
+            "tournament_size": 4,
+            "learning_budget": 2 if quick else 3,
+            "duration": 2.0 if quick else 6.0,
+            "generations": 1 if quick else 2,
+        },
+    )
+
+
+def measure(workers: int, config: RunConfig) -> list[GenerationTiming]:
+    """Drive one run of ``config`` on an embedded Ray of ``workers`` CPUs."""
+    with tempfile.TemporaryDirectory(prefix="robofarm-bench-farm-") as tmp:
+        engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
+        db.migrate(engine)
+        sessions = db.session_factory(engine)
+        with sessions() as session:
+            run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=config.seed)
+            session.commit()
+        dispatcher = TimingDispatcher(inner=RayDispatcher(num_cpus=workers), workers=workers)
+        try:
+            Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)
+        finally:
+            dispatcher.close()
+            engine.dispose()
+    return dispatcher.generations
+
+
+def _throughput(generations: Sequence[GenerationTiming]) -> float:
+    steady = generations[1:] or generations
+    return sum(g.evaluations for g in steady) / sum(g.wall for g in steady)
+
+
+def simulate_generation(durations: Sequence[float], workers: int, round_trip: float) -> float:
+    """Wall time of one generation: tasks in order, each to the first free CPU."""
+    free = [0.0] * workers
+    end = 0.0
+    for duration in durations:
+        start = heapq.heappop(free) + round_trip
+        heapq.heappush(free, start + duration)
+        end = max(end, start + duration)
+    return end
+
+
+def project(
+    *,
+    task_seconds: Sequence[float],
+    round_trip: float,
+    workers: int,
+    tasks_per_generation: int,
+    concurrent_runs: int = 1,
+    repeats: int = 200,
+    seed: int = 0,
+) -> float:
+    """Expected CPU efficiency (busy / capacity) of ``concurrent_runs`` runs whose
+    generations share ``workers`` CPUs, with task times drawn from ``task_seconds``.
+    Runs in step is the pessimistic case: their barriers coincide."""
+    rng = np.random.default_rng(seed)
+    pool = np.asarray(task_seconds, dtype=float)
+    n = tasks_per_generation * concurrent_runs
+    shares = []
+    for _ in range(repeats):
+        durations = rng.choice(pool, size=n, replace=True)
+        wall = simulate_generation(durations.tolist(), workers, round_trip)
+        shares.append(float(durations.sum()) / (workers * wall))
+    return statistics.fmean(shares)
+
+
+def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
+    config = bench_config(quick=quick, seed=seed)
+    timings = {w: measure(w, config) for w in (1, 2)}
+    throughput = {w: _throughput(g) for w, g in timings.items()}
+    steady = [g for gs in timings.values() for g in gs[1:]] or [
+        g for gs in timings.values() for g in gs
+    ]
+    tasks = [s for g in steady for s in g.task_seconds]
+    mean_task = statistics.fmean(tasks)
+    two = timings[2][1:] or timings[2]
+    round_trip = sum(g.round_trip_idle for g in two) / sum(g.tasks for g in two)
+    # The paper's generation: 200 robots; a task is 30 samples of a 30-s trial.
+    per_eval = {"fast": 0.82, "paper": 4.96}  # s per 30-s evaluation, `robofarm bench sim`
+    paper_task = 30 * per_eval["fast"]
+    scaled = [s / mean_task * paper_task for s in tasks]
+    rt_scaled = round_trip  # the round trip does not grow with the task
+    projections = {
+        f"{w}_cpus_{r}_runs": round(
+            project(
+                task_seconds=scaled,
+                round_trip=rt_scaled,
+                workers=w,
+                tasks_per_generation=200,
+                concurrent_runs=r,
+                seed=seed,
+            ),
+            4,
+        )
+        for w in (2, 64, 256)
+        for r in (1, 4, 16)
+    }
+    return {
+        "config": {
+            "robots_per_generation": config.offspring_size,
+            "learning_budget": config.learning_budget,
+            "duration_s": config.duration,
+            "physics": config.physics,
+            "generations_timed": len(timings[1]) - 1,
+        },
+        "evaluations_per_s": {str(w): round(t, 3) for w, t in throughput.items()},
+        "efficiency": round(throughput[2] / (2 * throughput[1]), 4),
+        "generations": {str(w): [g.as_dict() for g in gs] for w, gs in timings.items()},
+        "task_s": {
+            "mean": round(mean_task, 3),
+            "cv": round(statistics.pstdev(tasks) / mean_task, 3),
+            "max_over_mean": round(max(tasks) / mean_task, 3),
+        },
+        "round_trip_s_per_task": round(round_trip, 4),
+        "projected_efficiency_fast_200_robots": projections,
+        "note": (
+            "efficiency = throughput(2) / (2 * throughput(1)) over generations after the "
+            "first; shares are of W * generation wall time; projections replay the measured "
+            "task-time distribution scaled to a 30-sample, 30-s fast task (24.6 s) as FIFO "
+            "list scheduling of 200 tasks per run, runs in step."
+        ),
+    }

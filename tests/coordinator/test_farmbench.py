@@ -1,0 +1,70 @@
+"""The farm benchmark's accounting: barrier idle, list scheduling, projections."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from coordinator.farmbench import barrier_idle, bench_farm, project, simulate_generation
+
+durations = st.lists(st.floats(0.01, 100.0), min_size=1, max_size=60)
+
+
+def test_barrier_idle_counts_the_cpus_freed_by_the_last_results() -> None:
+    # Two CPUs; the last two results arrive at 9 s and 10 s: one CPU waits 1 s.
+    assert barrier_idle([1.0, 2.0, 5.0, 9.0, 10.0], wall=10.0, workers=2) == pytest.approx(1.0)
+    # One CPU never waits at the barrier.
+    assert barrier_idle([1.0, 2.0, 3.0], wall=3.0, workers=1) == 0.0
+    # More CPUs than tasks: every result's CPU waits until the last one.
+    assert barrier_idle([1.0, 3.0], wall=3.0, workers=8) == pytest.approx(2.0)
+
+
+@given(durations, st.integers(1, 64))
+def test_a_generation_lasts_between_its_longest_task_and_all_tasks_in_a_row(
+    tasks: list[float], workers: int
+) -> None:
+    wall = simulate_generation(tasks, workers, round_trip=0.0)
+    assert max(tasks) - 1e-9 <= wall <= sum(tasks) + 1e-9
+    assert sum(tasks) / workers - 1e-9 <= wall <= sum(tasks) / workers + max(tasks) + 1e-9
+    if workers == 1:
+        assert wall == pytest.approx(sum(tasks))
+
+
+@given(durations, st.integers(1, 8), st.floats(0.0, 1.0))
+def test_each_task_costs_its_cpu_one_round_trip(
+    tasks: list[float], workers: int, round_trip: float
+) -> None:
+    # Graham's bounds for list scheduling, with each task lengthened by its round trip.
+    wall = simulate_generation(tasks, workers, round_trip)
+    work = sum(tasks) + round_trip * len(tasks)
+    assert work / workers - 1e-9 <= wall <= work / workers + max(tasks) + round_trip + 1e-9
+
+
+def test_projection_efficiency_falls_with_cpus_and_recovers_with_concurrent_runs() -> None:
+    tasks = [1.0, 2.0, 3.0, 0.5, 1.5] * 20
+    one = project(task_seconds=tasks, round_trip=0.0, workers=2, tasks_per_generation=200)
+    many = project(task_seconds=tasks, round_trip=0.0, workers=256, tasks_per_generation=200)
+    shared = project(
+        task_seconds=tasks, round_trip=0.0, workers=256, tasks_per_generation=200,
+        concurrent_runs=16,
+    )  # fmt: skip
+    assert 0.97 < one <= 1.0
+    assert many < 200 / 256  # more CPUs than tasks: some never work
+    assert many < shared < 1.0
+
+
+@pytest.mark.ray
+@pytest.mark.slow
+def test_bench_farm_runs_the_same_work_on_one_and_two_cpus() -> None:
+    report = bench_farm(quick=True, seed=0)
+    generations = report["generations"]
+    assert isinstance(generations, dict)
+    one, two = generations["1"], generations["2"]
+    assert [g["evaluations"] for g in one] == [g["evaluations"] for g in two]
+    for g in one + two:
+        shares = g["busy_share"] + g["barrier_idle_share"] + g["round_trip_idle_share"]
+        assert shares == pytest.approx(1.0, abs=0.02)
+    assert all(g["barrier_idle_share"] == 0.0 for g in one)
+    efficiency = report["efficiency"]
+    assert isinstance(efficiency, float) and 0.0 < efficiency <= 1.2
