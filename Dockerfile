@@ -1,0 +1,36 @@
+# One image for every robofarm container: the Ray head (API + coordinator) and the workers.
+# Build: docker compose build   (or: docker build -t robofarm:0.1.0 .)
+FROM python:3.11-slim
+
+ENV PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    # One thread per task: each Ray task is one CPU (robofarm sets this per task as well).
+    OMP_NUM_THREADS=1 \
+    OPENBLAS_NUM_THREADS=1 \
+    MKL_NUM_THREADS=1
+
+WORKDIR /opt/robofarm
+# Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest.
+COPY pyproject.toml README.md ./
+RUN mkdir robot worker coordinator db api robofarm \
+    && touch robot/__init__.py worker/__init__.py coordinator/__init__.py db/__init__.py \
+             api/__init__.py robofarm/__init__.py \
+    && pip install . \
+    && pip uninstall -y robofarm
+COPY robot ./robot
+COPY worker ./worker
+COPY coordinator ./coordinator
+COPY db ./db
+COPY api ./api
+COPY robofarm ./robofarm
+RUN pip install --no-deps . && rm -rf /opt/robofarm/build
+
+# Ray keeps its sessions and logs under /tmp/ray; runs and their SQLite files (if any) in /data.
+RUN useradd --create-home --uid 1000 robofarm && mkdir /data && chown robofarm /data
+USER robofarm
+WORKDIR /data
+
+# 8000: the REST API. 6379: Ray's GCS (head only). Ray's other ports are chosen at start.
+EXPOSE 8000 6379
+CMD ["robofarm", "--help"]

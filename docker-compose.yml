@@ -1,0 +1,89 @@
+# robofarm on Docker Compose: PostgreSQL, a Ray head that runs the REST API and the
+# coordinator, and Ray workers. docs/cluster.md explains every part; in short:
+#
+#   mkdir -p secrets
+#   openssl rand -hex 32 > secrets/ray_token      # Ray's token auth: every node and client
+#   openssl rand -hex 24 > secrets/pg_password    # PostgreSQL's password
+#   docker compose up -d --build --scale ray-worker=4
+#   curl -s localhost:8000/health
+#
+# The API and PostgreSQL are published on the host's loopback only; Ray's ports are not
+# published at all (workers reach the head over the compose network). To add machines
+# outside this compose network, see "Adding machines" in docs/cluster.md.
+
+x-robofarm: &robofarm
+  image: robofarm:0.1.0
+  build: .
+  init: true
+  # Ray's object store lives in /dev/shm; Docker's default of 64 MB would push it to disk.
+  shm_size: "2gb"
+  secrets:
+    - ray_token
+    - pg_password
+  environment:
+    ROBOFARM_DATABASE_URL: postgresql+psycopg://robofarm@postgres:5432/robofarm
+    ROBOFARM_DATABASE_PASSWORD_FILE: /run/secrets/pg_password
+    RAY_AUTH_MODE: token
+    RAY_AUTH_TOKEN_PATH: /run/secrets/ray_token
+    RAY_USAGE_STATS_ENABLED: "0"
+    # A cut link is noticed in ~30 s, not gRPC's default 300 s + 120 s (coordinator/rayenv.py).
+    RAY_grpc_keepalive_time_ms: "10000"
+    RAY_grpc_keepalive_timeout_ms: "20000"
+    RAY_grpc_client_keepalive_time_ms: "10000"
+    RAY_grpc_client_keepalive_timeout_ms: "20000"
+    RAY_health_check_initial_delay_ms: "5000"
+    RAY_health_check_period_ms: "3000"
+    RAY_health_check_timeout_ms: "10000"
+    RAY_health_check_failure_threshold: "5"
+
+services:
+  postgres:
+    image: postgres:16
+    environment:
+      POSTGRES_USER: robofarm
+      POSTGRES_DB: robofarm
+      POSTGRES_PASSWORD_FILE: /run/secrets/pg_password
+    secrets:
+      - pg_password
+    volumes:
+      - pgdata:/var/lib/postgresql/data
+    ports:
+      - "127.0.0.1:5432:5432"   # for analysis from this host: psql, pandas (docs/schema.md)
+    healthcheck:
+      test: ["CMD-SHELL", "pg_isready -U robofarm -d robofarm"]
+      interval: 5s
+      timeout: 5s
+      retries: 12
+    restart: unless-stopped
+
+  ray-head:
+    <<: *robofarm
+    hostname: ray-head
+    # Ray's head node, then `robofarm serve` (API on :8000 and a coordinator) once Ray is up.
+    # The head offers one CPU to tasks; the coordinator and the API need little.
+    command: ["robofarm", "node", "head", "--num-cpus", "1", "--serve", "--api-host", "0.0.0.0"]
+    ports:
+      - "127.0.0.1:8000:8000"   # the REST API; put an authenticating proxy in front to share it
+    depends_on:
+      postgres:
+        condition: service_healthy
+    stop_grace_period: 45s
+    restart: unless-stopped
+
+  ray-worker:
+    <<: *robofarm
+    # Every CPU of the container; scale with `docker compose up -d --scale ray-worker=N`.
+    command: ["robofarm", "node", "worker", "--address", "ray-head:6379"]
+    depends_on:
+      - ray-head
+    stop_grace_period: 45s
+    restart: unless-stopped
+
+volumes:
+  pgdata:
+
+secrets:
+  ray_token:
+    file: ./secrets/ray_token
+  pg_password:
+    file: ./secrets/pg_password

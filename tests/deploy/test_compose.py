@@ -1,0 +1,108 @@
+"""docker-compose.yml and the Dockerfile, validated without a Docker engine.
+
+``docker-compose config`` (Debian's docker-compose 1.29) parses, merges and validates the
+file the way ``docker compose up`` would; the test then checks what the farm depends on.
+"""
+
+from __future__ import annotations
+
+import re
+import shutil
+import subprocess
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from coordinator.rayenv import CLUSTER_ENV
+from robofarm.cli import build_parser
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def compose(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    binary = shutil.which("docker-compose")
+    if binary is None:
+        pytest.fail("docker-compose is not installed: `apt-get install docker-compose` (Debian)")
+    project = tmp_path_factory.mktemp("compose")
+    shutil.copy(ROOT / "docker-compose.yml", project)
+    shutil.copy(ROOT / "Dockerfile", project)
+    (project / "secrets").mkdir()
+    for name in ("ray_token", "pg_password"):
+        (project / "secrets" / name).write_text("x\n")
+    out = subprocess.run(
+        [binary, "config"], cwd=project, capture_output=True, text=True, timeout=60
+    )
+    assert out.returncode == 0, out.stderr
+    config: dict[str, Any] = yaml.safe_load(out.stdout)
+    return config
+
+
+def test_the_three_services_and_one_image(compose: dict[str, Any]) -> None:
+    services = compose["services"]
+    assert set(services) == {"postgres", "ray-head", "ray-worker"}
+    head, worker = services["ray-head"], services["ray-worker"]
+    assert head["image"] == worker["image"]
+    assert head["build"] == worker["build"]
+
+
+def test_postgres_keeps_its_data_and_reports_health(compose: dict[str, Any]) -> None:
+    postgres = compose["services"]["postgres"]
+    assert any(v.startswith("pgdata:/var/lib/postgresql/data") for v in postgres["volumes"])
+    assert "pgdata" in compose["volumes"]
+    assert "pg_isready" in " ".join(postgres["healthcheck"]["test"])
+    head = compose["services"]["ray-head"]
+    assert head["depends_on"]["postgres"]["condition"] == "service_healthy"
+
+
+def test_workers_scale_and_every_ray_container_has_shm_and_the_settings(
+    compose: dict[str, Any],
+) -> None:
+    worker = compose["services"]["ray-worker"]
+    assert "ports" not in worker and "container_name" not in worker  # --scale ray-worker=N
+    for name in ("ray-head", "ray-worker"):
+        service = compose["services"][name]
+        assert service["shm_size"]
+        env = service["environment"]
+        for key, value in CLUSTER_ENV.items():
+            assert env.get(key) == value, f"{name}: {key}"
+        assert env["RAY_AUTH_TOKEN_PATH"] == "/run/secrets/ray_token"
+        assert {"source": "ray_token"} in service["secrets"]
+        assert env["ROBOFARM_DATABASE_PASSWORD_FILE"] == "/run/secrets/pg_password"
+        assert "@postgres:5432/" in env["ROBOFARM_DATABASE_URL"]
+        assert ":" not in env["ROBOFARM_DATABASE_URL"].split("//")[1].split("@")[0]
+    assert set(compose["secrets"]) == {"ray_token", "pg_password"}
+
+
+def test_published_ports_are_on_loopback_and_rays_are_not_published(
+    compose: dict[str, Any],
+) -> None:
+    for name, service in compose["services"].items():
+        for port in service.get("ports", []):
+            text = port if isinstance(port, str) else f"{port.get('host_ip')}:{port}"
+            assert text.startswith("127.0.0.1:"), f"{name}: {port}"
+            assert not re.search(r":6379\b", text), f"{name}: Ray's GCS must stay private"
+
+
+def test_the_commands_are_robofarms_own(compose: dict[str, Any]) -> None:
+    parser = build_parser()
+    head = compose["services"]["ray-head"]["command"]
+    worker = compose["services"]["ray-worker"]["command"]
+    assert head[0] == worker[0] == "robofarm"
+    head_args = parser.parse_args(head[1:])
+    assert (head_args.role, head_args.serve, head_args.api_host) == ("head", True, "0.0.0.0")
+    worker_args = parser.parse_args(worker[1:])
+    assert (worker_args.role, worker_args.address) == ("worker", "ray-head:6379")
+
+
+def test_the_image_holds_every_package_the_project_declares() -> None:
+    dockerfile = (ROOT / "Dockerfile").read_text()
+    pyproject = tomllib.loads((ROOT / "pyproject.toml").read_text())
+    includes = pyproject["tool"]["setuptools"]["packages"]["find"]["include"]
+    packages = [p.rstrip("*") for p in includes if (ROOT / p.rstrip("*")).is_dir()]
+    for package in packages:
+        assert f"COPY {package} ./{package}" in dockerfile, package
+    assert "pip install" in dockerfile
