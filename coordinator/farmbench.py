@@ -186,6 +186,54 @@ def project(
     return statistics.fmean(shares)
 
 
+STUDY_RUNS_PER_KIND = 24  # 2 selection schemes x 12 repetitions, with and without learning
+STUDY_EVALUATIONS_PER_RUN = 1_000_000
+STUDY_CONCURRENT_RUNS = 12
+TASK_KINDS = {"learning_30": 30, "learning_1": 1}
+
+
+def study_projection(
+    *, task_seconds: Sequence[float], eval_s: float, round_trip: float
+) -> dict[str, object]:
+    """Efficiency at 64 and 256 CPUs, and the CPU-hours and wall time of the paper's study.
+
+    ``task_seconds`` is the measured task-time distribution normalised to mean 1.
+    """
+    efficiency: dict[str, dict[str, float]] = {}
+    wall_hours: dict[str, float] = {}
+    cpu_hours = 0.0
+    for kind, samples in TASK_KINDS.items():
+        task = samples * eval_s
+        scaled = [t * task for t in task_seconds]
+        efficiency[kind] = {
+            f"{w}_cpus_{r}_runs": round(
+                project(
+                    task_seconds=scaled,
+                    round_trip=round_trip,
+                    workers=w,
+                    tasks_per_generation=200,
+                    concurrent_runs=r,
+                    repeats=50 if r > 4 else 200,
+                ),
+                4,
+            )
+            for w in (64, 256)
+            for r in (1, 4, STUDY_CONCURRENT_RUNS)
+        }
+        kind_cpu_h = STUDY_RUNS_PER_KIND * STUDY_EVALUATIONS_PER_RUN * eval_s / 3600
+        cpu_hours += kind_cpu_h
+        for w in (64, 256):
+            share = efficiency[kind][f"{w}_cpus_{STUDY_CONCURRENT_RUNS}_runs"]
+            wall_hours[str(w)] = wall_hours.get(str(w), 0.0) + kind_cpu_h / (w * share)
+    return {
+        "eval_s": round(eval_s, 4),
+        "task_s": {k: round(n * eval_s, 3) for k, n in TASK_KINDS.items()},
+        "efficiency": efficiency,
+        "study_cpu_hours": round(cpu_hours),
+        "study_wall_hours": {w: round(h, 1) for w, h in wall_hours.items()},
+    }
+
+
 def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     config = bench_config(quick=quick, seed=seed)
     timings = {w: measure(w, config) for w in (1, 2)}
@@ -197,26 +245,11 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     mean_task = statistics.fmean(tasks)
     two = timings[2][1:] or timings[2]
     round_trip = sum(g.round_trip_idle for g in two) / sum(g.tasks for g in two)
-    # The paper's generation: 200 robots; a task is 30 samples of a 30-s trial.
-    per_eval = {"fast": 0.82, "paper": 4.96}  # s per 30-s evaluation, `robofarm bench sim`
-    paper_task = 30 * per_eval["fast"]
-    scaled = [s / mean_task * paper_task for s in tasks]
-    rt_scaled = round_trip  # the round trip does not grow with the task
-    projections = {
-        f"{w}_cpus_{r}_runs": round(
-            project(
-                task_seconds=scaled,
-                round_trip=rt_scaled,
-                workers=w,
-                tasks_per_generation=200,
-                concurrent_runs=r,
-                seed=seed,
-            ),
-            4,
-        )
-        for w in (2, 64, 256)
-        for r in (1, 4, 16)
-    }
+    # One 30-s evaluation under the bench's physics, from its own tasks.
+    eval_s = mean_task / config.learning_budget * (30.0 / config.duration)
+    projection = study_projection(
+        task_seconds=[t / mean_task for t in tasks], eval_s=eval_s, round_trip=round_trip
+    )
     return {
         "config": {
             "robots_per_generation": config.offspring_size,
@@ -234,11 +267,13 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
             "max_over_mean": round(max(tasks) / mean_task, 3),
         },
         "round_trip_s_per_task": round(round_trip, 4),
-        "projected_efficiency_fast_200_robots": projections,
+        "projection": projection,
         "note": (
             "efficiency = throughput(2) / (2 * throughput(1)) over generations after the "
             "first; shares are of W * generation wall time; projections replay the measured "
-            "task-time distribution scaled to a 30-sample, 30-s fast task (24.6 s) as FIFO "
-            "list scheduling of 200 tasks per run, runs in step."
+            "task-time distribution, scaled to a paper task (30 samples or 1, 30 s), as FIFO "
+            "list scheduling of 200 tasks per run with the measured round trip, R runs in "
+            "step sharing the CPUs; the study is 24 runs of each kind, 1e6 evaluations each, "
+            f"run {STUDY_CONCURRENT_RUNS} at a time."
         ),
     }
