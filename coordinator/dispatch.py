@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
 from coordinator.errors import FarmError
@@ -49,6 +49,50 @@ SINGLE_THREAD_ENV = {
 }
 
 
+class CpuSlots:
+    """The farm's CPUs as one budget of tasks in flight, shared by the dispatchers of every
+    run a process drives at once.
+
+    A run at its generational barrier holds only its last few tasks; with a shared budget
+    the CPUs it frees go to the other runs' queues at once, and the farm never holds more
+    tasks than CPUs (a task beyond that would queue on the driver's node, see
+    ``RayDispatcher``). ``capacity`` is asked again at every ``take``, so nodes that join
+    or leave change the budget.
+    """
+
+    def __init__(self, *, capacity: Callable[[], int]) -> None:
+        self._capacity = capacity
+        self._used = 0
+        self._changed = threading.Condition()
+
+    def take(self, wanted: int) -> int:
+        """Up to ``wanted`` slots, as many as are free now (maybe 0)."""
+        if wanted <= 0:
+            return 0
+        with self._changed:
+            free = max(0, self._capacity() - self._used)
+            granted = min(wanted, free)
+            self._used += granted
+            return granted
+
+    def give(self, count: int) -> None:
+        if count <= 0:
+            return
+        with self._changed:
+            self._used = max(0, self._used - count)
+            self._changed.notify_all()
+
+    def wait(self, timeout: float) -> None:
+        """Until some slot is given back, or ``timeout``."""
+        with self._changed:
+            self._changed.wait(timeout)
+
+    @property
+    def used(self) -> int:
+        with self._changed:
+            return self._used
+
+
 class RayDispatcher:
     """Ray tasks, one CPU each, a bounded number in flight, streamed with ``ray.wait``.
 
@@ -68,6 +112,7 @@ class RayDispatcher:
         max_retries: int = 3,
         in_flight_per_cpu: int = 1,
         wait_timeout: float = 1.0,
+        slots: CpuSlots | None = None,
     ) -> None:
         import ray
 
@@ -113,10 +158,14 @@ class RayDispatcher:
             self._owns_cluster = True
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
         self._in_flight_per_cpu = in_flight_per_cpu
-        self._wait_timeout = wait_timeout
+        self._shared = slots is not None
+        # Shared: look for results more often, so a slot another run frees is used soon.
+        self._wait_timeout = min(wait_timeout, 0.2) if self._shared else wait_timeout
+        self.slots = slots if slots is not None else CpuSlots(capacity=self.capacity)
         self._pending: dict[Any, TaskRequest] = {}
 
-    def _limit(self) -> int:
+    def capacity(self) -> int:
+        """Tasks the cluster can run at once: its CPUs times ``in_flight_per_cpu``."""
         cpus = int(self._ray.cluster_resources().get("CPU", 1))
         return max(1, cpus * self._in_flight_per_cpu)
 
@@ -129,13 +178,16 @@ class RayDispatcher:
             if stop is not None and stop.is_set():
                 self.cancel()  # a cancelled run frees the farm's CPUs at once
                 return
-            limit = self._limit()
-            while queue and len(self._pending) < limit:
+            for _ in range(self.slots.take(len(queue))):
                 request = queue.pop()
                 self._pending[self._remote.remote(request)] = request
+            if not self._pending:
+                self.slots.wait(self._wait_timeout)  # every CPU busy with other runs' tasks
+                continue
             ready, _ = ray.wait(list(self._pending), num_returns=1, timeout=self._wait_timeout)
             for ref in ready:
                 request = self._pending.pop(ref)
+                self.slots.give(1)
                 try:
                     result: TaskResult = ray.get(ref)
                 except ray.exceptions.RayTaskError as error:
@@ -147,6 +199,7 @@ class RayDispatcher:
     def cancel(self) -> None:
         for ref in list(self._pending):
             self._ray.cancel(ref, force=True)
+        self.slots.give(len(self._pending))
         self._pending.clear()
 
     def close(self) -> None:
