@@ -7,7 +7,10 @@ an invalid value is refused with the field path and the rule, never half-applied
 
 from __future__ import annotations
 
+import copy
 import json
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -112,17 +115,46 @@ PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
 }
 
 
+@dataclass(frozen=True, slots=True)
+class ConfigIssue:
+    """One broken rule: where in the config (``("mutation", "sigma")``; empty for a rule
+    between fields) and what the rule is. Kept apart from the message so that the API can
+    point at the request field that caused it, where the CLI prints one line."""
+
+    path: tuple[str | int, ...]
+    message: str
+    kind: str = "value_error"
+
+    def __str__(self) -> str:
+        return f"{'.'.join(str(p) for p in self.path) or 'config'}: {self.message}"
+
+
 class ConfigError(ValueError):
-    """An invalid run configuration; the message names each bad field path and rule."""
+    """An invalid run configuration; the message names each bad field path and rule.
+
+    ``issues`` holds the same, one rule each, for callers that report fields separately;
+    errors about an input that is not a config key (a ``--set`` without ``=``, an unreadable
+    file) have none.
+    """
+
+    def __init__(self, message: str, *, issues: Sequence[ConfigIssue] = ()) -> None:
+        super().__init__(message)
+        self.issues: tuple[ConfigIssue, ...] = tuple(issues)
+
+    @classmethod
+    def of(cls, issues: Sequence[ConfigIssue]) -> ConfigError:
+        return cls("; ".join(str(issue) for issue in issues), issues=issues)
 
 
-def _format(error: ValidationError) -> str:
-    parts = []
-    for item in error.errors():
-        path = ".".join(str(p) for p in item["loc"]) or "config"
-        message = item["msg"].removeprefix("Value error, ")
-        parts.append(f"{path}: {message}")
-    return "; ".join(parts)
+def _issues(error: ValidationError) -> list[ConfigIssue]:
+    return [
+        ConfigIssue(
+            path=tuple(item["loc"]),
+            message=item["msg"].removeprefix("Value error, "),
+            kind=item["type"],
+        )
+        for item in error.errors()
+    ]
 
 
 def parse_value(text: str) -> Any:
@@ -141,7 +173,8 @@ def build_config(
 ) -> RunConfig:
     """Preset, then a config file's keys, then ``key=value`` overrides (dotted for nesting)."""
     if preset not in PRESET_OVERRIDES:
-        raise ConfigError(f"preset: must be one of {', '.join(PRESET_OVERRIDES)}, got {preset!r}")
+        rule = f"must be one of {', '.join(PRESET_OVERRIDES)}, got {preset!r}"
+        raise ConfigError.of([ConfigIssue(("preset",), rule)])
     data: dict[str, Any] = json.loads(json.dumps(PRESET_OVERRIDES[preset]))
     for source in (base or {}, overrides or {}):
         for key, value in source.items():
@@ -150,10 +183,11 @@ def build_config(
             for part in parts[:-1]:
                 nested = target.setdefault(part, {})
                 if not isinstance(nested, dict):
-                    raise ConfigError(f"{key}: {part} is not a section")
+                    issue = ConfigIssue(tuple(parts), f"{part} is not a section")
+                    raise ConfigError(f"{key}: {part} is not a section", issues=[issue])
                 target = nested
-            target[parts[-1]] = value
+            target[parts[-1]] = copy.deepcopy(value)  # the caller's dicts stay theirs
     try:
         return RunConfig.model_validate(data)
     except ValidationError as error:
-        raise ConfigError(_format(error)) from None
+        raise ConfigError.of(_issues(error)) from None

@@ -9,5 +9,10 @@ class RunCancelled(LeaseError):
     """The run was cancelled while this coordinator drove it; its tasks were cancelled."""
 
 
+class CoordinatorStopped(LeaseError):
+    """The coordinator was asked to stop (its ``stop`` event was set) while driving this run;
+    the run keeps its status and, its lease released, can be resumed by any coordinator."""
+
+
 class FarmError(RuntimeError):
     """The Ray cluster cannot be joined (unreachable, or it refused our token)."""

@@ -30,7 +30,7 @@ import robot
 from coordinator.config import RunConfig
 from coordinator.dispatch import Dispatcher
 from coordinator.diversity import mean_pairwise_distance
-from coordinator.errors import LeaseError, RunCancelled
+from coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled
 from coordinator.evolution import Evolution, EvolutionState, Individual
 from worker.task import TaskRequest, TaskResult
 
@@ -54,6 +54,9 @@ ProgressCallback = Callable[[Progress], None]
 T = TypeVar("T")
 log = logging.getLogger(__name__)
 
+STOP_POLL_SECONDS = 0.25
+"""How often a coordinator given a ``stop`` event looks at it between lease renewals."""
+
 RESULTS_PER_TRANSACTION = 50
 """At most this many results (1,500 samples with the paper's budget) share a transaction:
 enough that commits stop mattering, few enough that SQLite's write lock is never held for
@@ -65,14 +68,25 @@ def default_owner() -> str:
 
 
 class _Heartbeat:
-    """Renews the lease in the background, so long evaluations never let it expire."""
+    """Renews the lease in the background, so long evaluations never let it expire.
+
+    ``halt`` is what the dispatcher watches: set when the lease is ``lost`` (cancelled, or
+    taken over) or when the coordinator's owner sets ``interrupt`` (a server shutting down).
+    """
 
     def __init__(
-        self, sessions: sessionmaker[Session], run_id: int, owner: str, ttl: float
+        self,
+        sessions: sessionmaker[Session],
+        run_id: int,
+        owner: str,
+        ttl: float,
+        interrupt: threading.Event | None = None,
     ) -> None:
         self._sessions, self._run_id, self._owner, self._ttl = sessions, run_id, owner, ttl
+        self._interrupt = interrupt
         self._stop = threading.Event()
         self.lost = threading.Event()
+        self.halt = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="lease-heartbeat", daemon=True)
 
     def __enter__(self) -> _Heartbeat:
@@ -84,13 +98,23 @@ class _Heartbeat:
         self._thread.join()
 
     def _loop(self) -> None:
-        while not self._stop.wait(self._ttl / 3):
+        beat = self._ttl / 3
+        tick = beat if self._interrupt is None else min(beat, STOP_POLL_SECONDS)
+        due = time.monotonic() + beat
+        while not self._stop.wait(tick):
+            if self._interrupt is not None and self._interrupt.is_set():
+                self.halt.set()
+                return
+            if time.monotonic() < due:
+                continue
+            due = time.monotonic() + beat
             try:
                 renewed = db.with_retries(self._renew)
             except db.TransientError:
                 continue  # the next beat tries again; the lease has ttl/3 slack left
             if not renewed:
                 self.lost.set()
+                self.halt.set()
                 return
 
     def _renew(self) -> bool:
@@ -109,7 +133,11 @@ class Coordinator:
         owner: str | None = None,
         lease_ttl: float = 60.0,
         progress: ProgressCallback | None = None,
+        stop: threading.Event | None = None,
     ) -> None:
+        """``stop``, once set, ends ``run`` early with ``CoordinatorStopped``: the results
+        already back are kept and the lease is released at once, so that any coordinator
+        can carry the run on without waiting for the lease to expire."""
         if lease_ttl <= 0:
             raise ValueError(f"lease_ttl: must be > 0 s, got {lease_ttl}")
         self.sessions = sessions
@@ -117,6 +145,7 @@ class Coordinator:
         self.owner = owner or default_owner()
         self.lease_ttl = lease_ttl
         self.progress = progress
+        self.stop = stop
         self._diversity_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="diversity")
         self._diversity: dict[int, float] = {}
         self._generation_started = time.perf_counter()
@@ -149,7 +178,9 @@ class Coordinator:
         config = RunConfig.model_validate(row.config)
         evolution = Evolution(config=config)
         try:
-            with _Heartbeat(self.sessions, run_id, self.owner, self.lease_ttl) as heartbeat:
+            with _Heartbeat(
+                self.sessions, run_id, self.owner, self.lease_ttl, self.stop
+            ) as heartbeat:
                 state = self._drive(run_id, evolution, heartbeat)
                 # Let the background diversity finish first, so that only generations a
                 # failed write left without one are computed again here.
@@ -238,33 +269,38 @@ class Coordinator:
         writer = _ResultWriter(self._tx, run_id)
         dispatched = False
         try:
-            for result in self.dispatcher.run(requests, stop=heartbeat.lost):
+            for result in self.dispatcher.run(requests, stop=heartbeat.halt):
                 writer.put(result)  # written once whoever holds the run now: idempotent
-                if heartbeat.lost.is_set():
+                if heartbeat.halt.is_set():
                     break
                 done += 1
                 best = result.fitness if best is None else max(best, result.fitness)
                 self._report(run_id, evolution, generation, done, len(individuals), best)
-            dispatched = not heartbeat.lost.is_set()
+            dispatched = not heartbeat.halt.is_set()
         finally:
             # Every result handed over is recorded before this returns or raises, as when
             # each was recorded on arrival; a writer failure while another error is on its
             # way out is only logged, so that the first error is the one raised.
             writer.close(raise_error=dispatched)
-        if heartbeat.lost.is_set():
-            self._stop_for(run_id)
+        if heartbeat.halt.is_set():
+            self._stop_for(run_id, lost=heartbeat.lost.is_set())
         rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
         by_id = {r.robot_id: r for r in rows}
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
         return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
 
-    def _stop_for(self, run_id: int) -> None:
-        """The lease is gone: say whether a user cancelled the run or another took it."""
+    def _stop_for(self, run_id: int, *, lost: bool) -> None:
+        """The run must stop here: say whether a user cancelled it, another coordinator
+        took it (``lost``), or this coordinator's owner asked it to stop."""
         run = self._tx(lambda s: db.get_run(s, run_id))
         if run is not None and run.status == "cancelled":
             raise RunCancelled(f"run {run_id}: cancelled; its tasks were cancelled too")
-        raise LeaseError(f"run {run_id}: lease lost to another coordinator")
+        if lost:
+            raise LeaseError(f"run {run_id}: lease lost to another coordinator")
+        raise CoordinatorStopped(
+            f"run {run_id}: this coordinator was stopped; the run is left to be resumed"
+        )
 
     def _finish_generation(self, run_id: int, evolution: Evolution, state: EvolutionState) -> None:
         summary = state.summary()

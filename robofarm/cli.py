@@ -214,6 +214,21 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_serve(args: argparse.Namespace) -> int:
+    from robofarm.serve import serve
+
+    return serve(
+        host=args.host,
+        port=args.port,
+        database_url=args.db,
+        local=args.local,
+        ray_address=args.ray_address,
+        coordinator=not args.no_coordinator,
+        poll_seconds=args.poll,
+        lease_ttl=args.lease_ttl,
+    )
+
+
 def cmd_cancel(args: argparse.Namespace) -> int:
     import db
 
@@ -362,6 +377,32 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db(daemon)
     _add_farm(daemon)
     daemon.set_defaults(func=cmd_coordinator)
+
+    srv = sub.add_parser(
+        "serve", help="the REST API (uvicorn), with a coordinator driving the runs it queues"
+    )
+    srv.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every interface)"
+    )
+    srv.add_argument("--port", type=_positive_int, default=8000, help="TCP port (default 8000)")
+    _add_db(srv)
+    srv.add_argument(
+        "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
+    )
+    srv.add_argument("--local", action="store_true", help="evaluate in this process, no Ray")
+    srv.add_argument(
+        "--no-coordinator", action="store_true", help="only the API: runs stay queued"
+    )
+    srv.add_argument(
+        "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
+    )
+    srv.add_argument(
+        "--lease-ttl",
+        type=_positive_float,
+        default=60.0,
+        help="seconds after which a silent coordinator's run may be taken over (default 60)",
+    )
+    srv.set_defaults(func=cmd_serve)
 
     cancel = sub.add_parser("cancel", help="cancel a run (its coordinator stops its tasks)")
     cancel.add_argument("run", type=_seed, help="run id")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
-import time
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -154,27 +154,39 @@ def serve_runs(
     once: bool,
     lease_ttl: float = 60.0,
     log: Callable[[str], None] = print,
+    stop: threading.Event | None = None,
+    dispatcher: Dispatcher | None = None,
 ) -> int:
     """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
 
     Several of these may serve one database: the lease decides who drives which run. With
-    ``once`` it returns when nothing is left to claim; otherwise it polls for new runs.
+    ``once`` it returns when nothing is left to claim; otherwise it polls for new runs
+    until ``stop`` is set (a server shutting down): then the run being driven stops at once,
+    keeping its results, and its lease is released so any coordinator can resume it.
+    ``dispatcher`` is one the caller made (and closes), e.g. in the main thread, since
+    ``ray.init`` belongs there; by default one is made from ``local``/``ray_address``.
     Returns how many runs it drove to their end.
     """
-    dispatcher = make_dispatcher(local=local, ray_address=ray_address)
+    own = dispatcher is None
+    farm = (
+        make_dispatcher(local=local, ray_address=ray_address) if dispatcher is None else dispatcher
+    )
+    halt = stop if stop is not None else threading.Event()
     finished = 0
     try:
-        while True:
+        while not halt.is_set():
             with sessions() as session:
                 candidates = db.claimable_runs(session)
             for run in candidates:
+                if halt.is_set():
+                    break
                 log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
                 coordinator = Coordinator(
-                    sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl
+                    sessions=sessions, dispatcher=farm, lease_ttl=lease_ttl, stop=stop
                 )
                 try:
                     state = coordinator.run(run.id)
-                except LeaseError as error:  # taken by another coordinator, or cancelled
+                except LeaseError as error:  # taken by another coordinator, cancelled, stopped
                     log(str(error))
                     continue
                 finished += 1
@@ -182,6 +194,8 @@ def serve_runs(
             if once and not candidates:
                 return finished
             if not candidates:
-                time.sleep(poll_seconds)
+                halt.wait(poll_seconds)
+        return finished
     finally:
-        dispatcher.close()
+        if own:
+            farm.close()

@@ -62,3 +62,30 @@ def test_unknown_preset_and_set_values() -> None:
         build_config(preset="huge")
     assert parse_value("12") == 12 and parse_value("null") is None
     assert parse_value("elitist") == "elitist" and parse_value("0.5") == 0.5
+
+
+def test_each_broken_rule_is_an_issue_with_its_path() -> None:
+    with pytest.raises(ConfigError) as caught:
+        build_config(overrides={"population_size": 1, "mutation.sigma": 2, "colour": "red"})
+    issues = caught.value.issues
+    assert sorted(issue.path for issue in issues) == [
+        ("colour",),
+        ("mutation", "sigma"),
+        ("population_size",),
+    ]
+    assert str(caught.value) == "; ".join(str(issue) for issue in issues)
+    assert {issue.path[-1]: issue.kind for issue in issues}["population_size"] == (
+        "greater_than_equal"
+    )
+    with pytest.raises(ConfigError) as between:
+        build_config(overrides={"max_evaluations": None})
+    assert [(i.path, i.message) for i in between.value.issues] == [
+        ((), "set max_evaluations or generations (the run's budget)")
+    ]
+
+
+def test_building_a_config_leaves_the_callers_overrides_alone() -> None:
+    overrides = {"mutation": {"sigma": 0.2}, "mutation.p_add": 0.5, "mutation.p_remove": 0.4}
+    config = build_config(overrides=overrides)
+    assert overrides["mutation"] == {"sigma": 0.2}
+    assert (config.mutation.sigma, config.mutation.p_add) == (0.2, 0.5)

@@ -186,3 +186,48 @@ def test_cancelling_a_run_stops_its_coordinator_and_keeps_what_was_done(sqlite_u
         done = [r for r in db.robots_of_generation(session, run_id, 0) if r.status == "done"]
         assert len(done) >= 3  # what came back before the cancel is kept
         assert not db.claim_run(session, run_id, "another", 60.0)  # and it stays cancelled
+
+
+def test_a_stopped_coordinator_frees_the_run_at_once_and_it_resumes_identically(
+    sqlite_url: str,
+) -> None:
+    from coordinator.errors import CoordinatorStopped
+
+    sessions = _sessions(sqlite_url)
+    reference = _new_run(sessions, seed=21)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(reference)
+    run_id = _new_run(sessions, seed=21)
+    shutdown = threading.Event()
+
+    class StopAfter:
+        """Asks the coordinator to stop (as a server shutting down does) after 5 results."""
+
+        def __init__(self) -> None:
+            self._local = LocalDispatcher()
+            self.seen = 0
+
+        def run(
+            self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+        ) -> Iterator[TaskResult]:
+            for result in self._local.run(requests, stop=stop):
+                self.seen += 1
+                if self.seen == 5:
+                    shutdown.set()
+                yield result
+
+        def close(self) -> None:
+            return None
+
+    dispatcher = StopAfter()
+    with pytest.raises(CoordinatorStopped, match=f"run {run_id}: this coordinator was stopped"):
+        # A long lease: only releasing it lets the run be taken over at once.
+        Coordinator(sessions=sessions, dispatcher=dispatcher, lease_ttl=600, stop=shutdown).run(
+            run_id
+        )
+    assert dispatcher.seen < 4 * 3
+    with sessions() as session:
+        run = db.get_run(session, run_id)
+        assert run is not None and run.status == "running" and run.lease_owner is None
+        assert [r.id for r in db.claimable_runs(session)] == [run_id]
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(run_id)
+    assert _dump(sessions, run_id) == _dump(sessions, reference)

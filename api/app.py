@@ -1,0 +1,69 @@
+"""``create_app``: the FastAPI application over one database.
+
+The engine is made and the schema migrated when the app is created, not on its first
+request, so a bad URL or an unreachable database stops ``robofarm serve`` before it
+listens (exit 2 or 1, one line) instead of surfacing as errors to clients later.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI, Request, status
+from fastapi.responses import JSONResponse
+from sqlalchemy.exc import DBAPIError, OperationalError
+
+import db
+from api.routes import api_router
+
+log = logging.getLogger(__name__)
+
+
+def create_app(*, database_url: str | None = None) -> FastAPI:
+    """The API over ``database_url`` (default: ``$ROBOFARM_DATABASE_URL``, else the SQLite
+    file ``robofarm.sqlite``), migrated to the current schema as every CLI command does.
+
+    Raises ``ValueError`` for a bad URL and SQLAlchemy's ``OperationalError`` when the
+    database cannot be reached.
+    """
+    engine = db.make_engine(database_url)
+    try:
+        db.migrate(engine)
+    except BaseException:
+        engine.dispose()
+        raise
+
+    @asynccontextmanager
+    async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        yield
+        engine.dispose()  # close pooled connections when the server stops
+
+    app = FastAPI(
+        title="robofarm",
+        summary="Evolve modular robots in MuJoCo: launch runs, watch progress and diversity.",
+        lifespan=lifespan,
+    )
+    app.state.sessions = db.session_factory(engine)
+    app.include_router(api_router)
+    app.add_exception_handler(db.NotFoundError, _not_found)
+    app.add_exception_handler(OperationalError, _database_unavailable)
+    app.add_exception_handler(db.TransientError, _database_unavailable)
+    return app
+
+
+async def _not_found(_: Request, error: Exception) -> JSONResponse:
+    """A run that vanished between two queries of one request (deleted meanwhile)."""
+    return JSONResponse(status_code=status.HTTP_404_NOT_FOUND, content={"detail": str(error)})
+
+
+async def _database_unavailable(_: Request, error: Exception) -> JSONResponse:
+    """The database is down, restarting or locked: the client may retry, so 503, not 500."""
+    cause = error.orig if isinstance(error, DBAPIError) and error.orig is not None else error
+    reason = (str(cause).strip().splitlines() or [type(cause).__name__])[0]
+    log.warning("database unavailable: %s", reason)
+    return JSONResponse(
+        status_code=status.HTTP_503_SERVICE_UNAVAILABLE,
+        content={"detail": f"database unavailable: {reason}"},
+    )

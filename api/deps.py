@@ -1,0 +1,34 @@
+"""Request dependencies: one database session per request and validated path values.
+
+A session lives exactly as long as its request, so that nothing a request read or left
+uncommitted leaks into the next; routes that write commit themselves.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from typing import Annotated
+
+from fastapi import Depends, Path, Request
+from sqlalchemy.orm import Session
+
+import db
+
+MAX_ID = 2**31 - 1
+"""Run ids are 32-bit integer columns: a larger id is a bad request, not a server error."""
+
+RunId = Annotated[int, Path(gt=0, le=MAX_ID, description="the run's id")]
+
+
+def get_sessions(request: Request) -> db.SessionFactory:
+    sessions: db.SessionFactory = request.app.state.sessions
+    return sessions
+
+
+def get_session(sessions: Annotated[db.SessionFactory, Depends(get_sessions)]) -> Iterator[Session]:
+    """The request's session; closed (rolling back whatever was not committed) after it."""
+    with sessions() as session:
+        yield session
+
+
+SessionDep = Annotated[Session, Depends(get_session)]

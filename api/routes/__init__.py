@@ -1,0 +1,11 @@
+"""The endpoints, one module per resource, gathered into one router."""
+
+from fastapi import APIRouter
+
+from api.routes import health, runs
+
+api_router = APIRouter()
+api_router.include_router(health.router)
+api_router.include_router(runs.router)
+
+__all__ = ["api_router"]

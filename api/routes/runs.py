@@ -1,0 +1,118 @@
+"""``/runs``: launch runs, list them, watch one's progress, curves and best robots, cancel.
+
+A launched run is only written (status ``queued``); a coordinator, the one ``robofarm
+serve`` starts beside the API or any ``robofarm coordinator`` on the same database,
+claims and drives it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Query, status
+from sqlalchemy.orm import Session
+
+import db
+from api import queries
+from api.deps import RunId, SessionDep
+from api.schemas import (
+    GenerationPublic,
+    RobotPublic,
+    RunCreate,
+    RunDetail,
+    RunProgress,
+    RunPublic,
+    RunStatus,
+)
+from api.validation import run_config
+
+router = APIRouter(prefix="/runs", tags=["runs"])
+
+_NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no run with this id"}}
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def launch_run(body: RunCreate, session: SessionDep) -> RunDetail:
+    """Queue a run. The whole config is validated before anything is written: a bad value
+    is a 422 naming the request field and the rule, and leaves no run behind."""
+    config = run_config(body)
+    run_id = db.create_run(
+        session, config=config.model_dump(mode="json"), seed=config.seed, name=body.name
+    )
+    session.commit()
+    return RunDetail.model_validate(_run(session, run_id), from_attributes=True)
+
+
+@router.get("")
+def list_runs(
+    session: SessionDep,
+    wanted: Annotated[RunStatus | None, Query(alias="status", description="only these")] = None,
+) -> list[RunPublic]:
+    """Every run in the database (or those with ``?status=``), oldest first."""
+    return [
+        RunPublic.model_validate(run, from_attributes=True)
+        for run in db.list_runs(session, status=wanted)
+    ]
+
+
+@router.get("/{run_id}", responses=_NOT_FOUND)
+def run_progress(run_id: RunId, session: SessionDep) -> RunProgress:
+    """The run's progress: generations and function evaluations done and to go, best so
+    far, the latest diversity, and the current generation's robots back."""
+    return queries.progress(session, _run(session, run_id))
+
+
+@router.get("/{run_id}/generations", responses=_NOT_FOUND)
+def generations(run_id: RunId, session: SessionDep) -> list[GenerationPublic]:
+    """Statistics of every completed generation, in order: the curves of performance over
+    generations and over function evaluations, and of diversity."""
+    run = _run(session, run_id)
+    return [
+        GenerationPublic.model_validate(stats, from_attributes=True)
+        for stats in db.generation_stats(session, run.id)
+    ]
+
+
+@router.get("/{run_id}/best", responses=_NOT_FOUND)
+def best_robots(
+    run_id: RunId,
+    session: SessionDep,
+    limit: Annotated[int, Query(ge=1, le=1000, description="how many robots")] = 10,
+) -> list[RobotPublic]:
+    """The run's best evaluated robots, best first, each with its genome."""
+    run = _run(session, run_id)
+    return [_robot(row) for row in db.best_robots(session, run.id, limit=limit)]
+
+
+@router.post(
+    "/{run_id}/cancel",
+    responses={**_NOT_FOUND, 409: {"description": "the run already ended"}},
+)
+def cancel_run(run_id: RunId, session: SessionDep) -> RunPublic:
+    """Cancel a queued or running run, as ``robofarm cancel`` does: its coordinator stops
+    within a lease renewal and cancels its tasks; what was evaluated is kept."""
+    try:
+        queries.cancel(session, run_id)
+    except db.NotFoundError as error:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, detail=str(error)) from None
+    except queries.RunEndedError as error:
+        raise HTTPException(status.HTTP_409_CONFLICT, detail=str(error)) from None
+    session.commit()
+    return RunPublic.model_validate(_run(session, run_id), from_attributes=True)
+
+
+def _run(session: Session, run_id: int) -> db.RunRow:
+    """The run, or 404 naming it. Looked up in the route, not in a dependency, so that a
+    bad query parameter is a 422 whether or not the run exists."""
+    run = db.get_run(session, run_id)
+    if run is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, detail=f"run {run_id}: no such run")
+    return run
+
+
+def _robot(row: db.RobotRow) -> RobotPublic:
+    """The robot with its genome parsed: the text stored is the exact JSON the coordinator
+    wrote, so this is that same document."""
+    return RobotPublic.model_validate({**asdict(row), "genome": json.loads(row.genome)})

@@ -1,0 +1,125 @@
+"""Request and response bodies: what a client sends and gets back, field by field.
+
+Responses are built from ``db.rows`` snapshots, never from ORM objects, so a body never
+depends on a session still being open. Times are UTC, ISO 8601.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, JsonValue
+
+RunStatus = Literal["queued", "running", "finished", "failed", "cancelled"]
+"""``db.RUN_STATUSES`` as a type, so that ``?status=`` is validated and documented (a test
+keeps the two equal)."""
+
+Preset = Literal["quick", "paper"]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+    database: str = Field(description="the database's dialect: sqlite or postgresql")
+
+
+class RunCreate(BaseModel):
+    """A run to launch: a preset, then dotted ``key: value`` overrides, as ``robofarm run
+    --preset P --set key=value --seed S --name N`` takes them, validated by the same
+    ``build_config`` so that the API and the CLI accept and refuse the same configs."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        json_schema_extra={
+            "examples": [
+                {
+                    "preset": "quick",
+                    "overrides": {"population_size": 6, "mutation.sigma": 0.2},
+                    "seed": 7,
+                    "name": "demo",
+                }
+            ]
+        },
+    )
+
+    preset: Preset = "quick"
+    overrides: dict[str, JsonValue] = Field(
+        default_factory=dict, description="config keys over the preset, dotted for nesting"
+    )
+    seed: int | None = Field(None, description="the run's seed (default: the preset's, 0)")
+    name: str | None = Field(None, max_length=200, description="a label for the run")
+
+
+class RunPublic(BaseModel):
+    """A run as listed: who it is and how far it got."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    id: int
+    name: str | None
+    status: RunStatus
+    seed: int
+    generation: int = Field(description="last completed generation; -1 before the first")
+    evaluations: int = Field(description="function evaluations of the completed generations")
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+
+
+class RunDetail(RunPublic):
+    """A run with its whole validated config (every default filled in)."""
+
+    config: dict[str, Any]
+    error: str | None
+
+
+class RunProgress(RunDetail):
+    """What a progress bar shows, the same figures as the CLI's (``coordinator.runner.
+    Progress``), read from the database so any client sees any coordinator's run."""
+
+    coordinator: str | None = Field(description="the coordinator holding the run's lease")
+    last_generation: int = Field(description="the final generation's index (0: initial)")
+    current_generation: int = Field(description="the generation being evaluated, or the last")
+    max_evaluations: int
+    live_evaluations: int = Field(
+        description="evaluations including the current generation's robots already back"
+    )
+    fraction_done: float = Field(ge=0.0, le=1.0, description="live_evaluations / max")
+    best_so_far: float | None = Field(description="best fitness of any robot evaluated so far")
+    diversity: float | None = Field(description="mean tree edit distance, latest generation")
+    diversity_generation: int | None = Field(description="the generation that diversity is of")
+    robots_done: int = Field(description="robots of the current generation with a result")
+    robots_failed: int = Field(description="of those, the ones whose evaluation failed")
+    robots_total: int = Field(description="robots the current generation evaluates")
+
+
+class GenerationPublic(BaseModel):
+    """One completed generation's population statistics: plot best, mean and best_so_far
+    against ``generation`` or ``evaluations``, and ``diversity`` against either."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    generation: int
+    best: float
+    mean: float
+    std: float
+    best_so_far: float
+    diversity: float | None = Field(description="null until computed (just after the rest)")
+    evaluations: int = Field(description="function evaluations once this generation was done")
+    wall_seconds: float
+    created_at: datetime
+
+
+class RobotPublic(BaseModel):
+    """An evaluated robot with its genome (``robofarm.genome/1``: save it as a file and
+    ``robofarm mjcf`` or ``robofarm evaluate`` it)."""
+
+    robot_id: int
+    parent_id: int | None
+    generation: int = Field(description="the generation it was born in")
+    status: Literal["pending", "done", "failed"]
+    fitness: float | None
+    learned_params: list[float] | None
+    evaluations: int | None
+    unstable_samples: int
+    genome: dict[str, Any]
