@@ -156,6 +156,7 @@ class RayDispatcher:
                 except ConnectionError as error:
                     raise FarmError(f"ray cluster at {address}: cannot connect ({error})") from None
             self._owns_cluster = True
+        self._max_retries = max_retries
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
         self._in_flight_per_cpu = in_flight_per_cpu
         self._shared = slots is not None
@@ -163,6 +164,15 @@ class RayDispatcher:
         self._wait_timeout = min(wait_timeout, 0.2) if self._shared else wait_timeout
         self.slots = slots if slots is not None else CpuSlots(capacity=self.capacity)
         self._pending: dict[Any, TaskRequest] = {}
+
+    def sibling(self) -> RayDispatcher:
+        """A dispatcher for another run on the same cluster, sharing this one's CPU budget.
+        It does not own the cluster: closing it cancels only its own tasks."""
+        return RayDispatcher(
+            max_retries=self._max_retries,
+            in_flight_per_cpu=self._in_flight_per_cpu,
+            slots=self.slots,
+        )
 
     def capacity(self) -> int:
         """Tasks the cluster can run at once: its CPUs times ``in_flight_per_cpu``."""

@@ -208,6 +208,7 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
         once=args.once,
         lease_ttl=args.lease_ttl,
         log=log,
+        concurrent_runs=args.concurrent_runs,
     )
     if args.json:
         _print_json({"finished_runs": finished})
@@ -226,6 +227,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
         coordinator=not args.no_coordinator,
         poll_seconds=args.poll,
         lease_ttl=args.lease_ttl,
+        concurrent_runs=args.concurrent_runs,
     )
 
 
@@ -267,6 +269,7 @@ def cmd_node(args: argparse.Namespace) -> int:
             raise UsageError("--serve: only the head runs the API and the coordinator")
         serve_argv = [sys.executable, "-m", "robofarm", "serve", "--host", args.api_host]
         serve_argv += ["--port", str(args.api_port)]
+        serve_argv += ["--concurrent-runs", str(args.concurrent_runs)]
         if args.db:
             serve_argv += ["--db", args.db]
     return node.run_node(
@@ -374,6 +377,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
     )
     daemon.add_argument("--once", action="store_true", help="return when no run is left to claim")
+    daemon.add_argument(
+        "--concurrent-runs",
+        type=_positive_int,
+        default=1,
+        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
+    )
     _add_db(daemon)
     _add_farm(daemon)
     daemon.set_defaults(func=cmd_coordinator)
@@ -390,9 +399,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
     )
     srv.add_argument("--local", action="store_true", help="evaluate in this process, no Ray")
-    srv.add_argument(
-        "--no-coordinator", action="store_true", help="only the API: runs stay queued"
-    )
+    srv.add_argument("--no-coordinator", action="store_true", help="only the API: runs stay queued")
     srv.add_argument(
         "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
     )
@@ -401,6 +408,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_float,
         default=60.0,
         help="seconds after which a silent coordinator's run may be taken over (default 60)",
+    )
+    srv.add_argument(
+        "--concurrent-runs",
+        type=_positive_int,
+        default=1,
+        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
     )
     srv.set_defaults(func=cmd_serve)
 
@@ -431,6 +444,9 @@ def build_parser() -> argparse.ArgumentParser:
     node.add_argument("--serve", action="store_true", help="head: also run `robofarm serve`")
     node.add_argument("--api-host", default="127.0.0.1", help="--serve: API bind address")
     node.add_argument("--api-port", type=_positive_int, default=8000, help="--serve: API port")
+    node.add_argument(
+        "--concurrent-runs", type=_positive_int, default=1, help="--serve: runs driven at once"
+    )
     node.add_argument("--out", help="token: write it to this new file (mode 0600)")
     _add_db(node)
     node.set_defaults(func=cmd_node)

@@ -6,6 +6,7 @@ import json
 import sys
 import threading
 from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from typing import Any
 
 from tqdm import tqdm
@@ -156,6 +157,7 @@ def serve_runs(
     log: Callable[[str], None] = print,
     stop: threading.Event | None = None,
     dispatcher: Dispatcher | None = None,
+    concurrent_runs: int = 1,
 ) -> int:
     """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
 
@@ -165,8 +167,12 @@ def serve_runs(
     keeping its results, and its lease is released so any coordinator can resume it.
     ``dispatcher`` is one the caller made (and closes), e.g. in the main thread, since
     ``ray.init`` belongs there; by default one is made from ``local``/``ray_address``.
-    Returns how many runs it drove to their end.
+    With ``concurrent_runs`` > 1 it drives that many runs at once on one farm, their tasks
+    sharing the farm's CPUs (``CpuSlots``): the CPUs one run leaves idle at its generational
+    barrier go to the others. Returns how many runs it drove to their end.
     """
+    if concurrent_runs < 1:
+        raise ValueError(f"concurrent_runs: must be >= 1, got {concurrent_runs}")
     own = dispatcher is None
     farm = (
         make_dispatcher(local=local, ray_address=ray_address) if dispatcher is None else dispatcher
@@ -174,6 +180,17 @@ def serve_runs(
     halt = stop if stop is not None else threading.Event()
     finished = 0
     try:
+        if concurrent_runs > 1:
+            return _serve_concurrently(
+                sessions,
+                farm,
+                runs=concurrent_runs,
+                poll_seconds=poll_seconds,
+                once=once,
+                lease_ttl=lease_ttl,
+                log=log,
+                halt=halt,
+            )
         while not halt.is_set():
             with sessions() as session:
                 candidates = db.claimable_runs(session)
@@ -199,3 +216,57 @@ def serve_runs(
     finally:
         if own:
             farm.close()
+
+
+def _serve_concurrently(
+    sessions: db.SessionFactory,
+    farm: Dispatcher,
+    *,
+    runs: int,
+    poll_seconds: float,
+    once: bool,
+    lease_ttl: float,
+    log: Callable[[str], None],
+    halt: threading.Event,
+) -> int:
+    """``serve_runs`` with up to ``runs`` runs driven at once, one thread each."""
+    active: dict[int, Future[bool]] = {}
+    finished = 0
+
+    def drive_one(run_id: int) -> bool:
+        dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
+        try:
+            coordinator = Coordinator(
+                sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=halt
+            )
+            try:
+                state = coordinator.run(run_id)
+            except LeaseError as error:  # taken by another coordinator, cancelled, stopped
+                log(str(error))
+                return False
+            log(f"run {run_id}: finished at generation {state.generation}")
+            return True
+        finally:
+            dispatcher.close()
+
+    with ThreadPoolExecutor(max_workers=runs, thread_name_prefix="run") as pool:
+        while True:
+            for run_id, future in list(active.items()):
+                if future.done():
+                    del active[run_id]
+                    if future.exception() is not None:
+                        halt.set()  # the other runs stop too, keeping their results
+                    finished += int(future.result())  # a database or farm error: raised
+            candidates: list[db.RunRow] = []
+            if not halt.is_set() and len(active) < runs:
+                with sessions() as session:
+                    candidates = [r for r in db.claimable_runs(session) if r.id not in active]
+                for run in candidates[: runs - len(active)]:
+                    log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
+                    active[run.id] = pool.submit(drive_one, run.id)
+            if not active and (halt.is_set() or (once and not candidates)):
+                return finished
+            if not active:
+                halt.wait(poll_seconds)
+            elif not candidates:
+                wait(list(active.values()), timeout=poll_seconds, return_when=FIRST_COMPLETED)

@@ -81,6 +81,7 @@ class _CoordinatorThread:
         poll_seconds: float,
         lease_ttl: float,
         shutdown: threading.Event,
+        concurrent_runs: int = 1,
     ) -> None:
         self.stop = threading.Event()
         self.failure: BaseException | None = None
@@ -89,6 +90,7 @@ class _CoordinatorThread:
         self._dispatcher = dispatcher
         self._poll = poll_seconds
         self._lease_ttl = lease_ttl
+        self._concurrent_runs = concurrent_runs
         self._shutdown = shutdown
         self._thread = threading.Thread(target=self._run, name="coordinator", daemon=True)
 
@@ -114,6 +116,7 @@ class _CoordinatorThread:
                 log=_log,
                 stop=self.stop,
                 dispatcher=self._dispatcher,
+                concurrent_runs=self._concurrent_runs,
             )
         except (OperationalError, db.TransientError, FarmError) as error:
             self.failure = error
@@ -172,6 +175,7 @@ def serve(
     coordinator: bool,
     poll_seconds: float,
     lease_ttl: float,
+    concurrent_runs: int = 1,
 ) -> int:
     """Serve the API until SIGINT/SIGTERM; returns the exit code (0 after a clean stop)."""
     from api import create_app
@@ -201,6 +205,7 @@ def serve(
                     poll_seconds=poll_seconds,
                     lease_ttl=lease_ttl,
                     shutdown=shutdown,
+                    concurrent_runs=concurrent_runs,
                 )
                 worker.start()
                 _log(f"coordinator started ({'in this process' if local else 'on Ray'})")
