@@ -146,6 +146,55 @@ def measure(workers: int, config: RunConfig) -> list[GenerationTiming]:
     return dispatcher.generations
 
 
+def measure_concurrent(workers: int, configs: Sequence[RunConfig]) -> tuple[int, float, float]:
+    """Drive the runs at once on an embedded Ray of ``workers`` CPUs, their tasks sharing
+    the CPUs (``RayDispatcher.sibling``), as ``robofarm serve --concurrent-runs`` does.
+    Returns the evaluations, the wall seconds from the first dispatch to the last result,
+    and the busy share of the CPUs over that time."""
+    with tempfile.TemporaryDirectory(prefix="robofarm-bench-farm-") as tmp:
+        engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
+        db.migrate(engine)
+        sessions = db.session_factory(engine)
+        ids = []
+        for config in configs:
+            with sessions() as session:
+                ids.append(
+                    db.create_run(session, config=config.model_dump(mode="json"), seed=config.seed)
+                )
+                session.commit()
+        farm = RayDispatcher(num_cpus=workers)
+        timers = [TimingDispatcher(inner=farm.sibling(), workers=workers) for _ in ids]
+        errors: list[BaseException] = []
+
+        def drive(run_id: int, dispatcher: TimingDispatcher) -> None:
+            try:
+                Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)
+            except BaseException as error:  # re-raised in the calling thread below
+                errors.append(error)
+                raise
+
+        start = time.perf_counter()
+        threads = [
+            threading.Thread(target=drive, args=(i, t)) for i, t in zip(ids, timers, strict=True)
+        ]
+        try:
+            for thread in threads:
+                thread.start()
+            for thread in threads:
+                thread.join()
+        finally:
+            wall = time.perf_counter() - start
+            for timer in timers:
+                timer.close()
+            farm.close()
+            engine.dispose()
+        if errors:
+            raise errors[0]
+    generations = [g for t in timers for g in t.generations]
+    busy = sum(g.busy for g in generations)
+    return sum(g.evaluations for g in generations), wall, busy / (workers * wall)
+
+
 def _throughput(generations: Sequence[GenerationTiming]) -> float:
     steady = generations[1:] or generations
     return sum(g.evaluations for g in steady) / sum(g.wall for g in steady)
@@ -238,6 +287,11 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     config = bench_config(quick=quick, seed=seed)
     timings = {w: measure(w, config) for w in (1, 2)}
     throughput = {w: _throughput(g) for w, g in timings.items()}
+    # Two runs at once on the 2 CPUs: whole runs, generation 0 included, against the
+    # 1-CPU run over its whole length too.
+    pair = [config, config.model_copy(update={"seed": config.seed + 1})]
+    pair_evaluations, pair_wall, pair_busy = measure_concurrent(2, pair)
+    one_all = sum(g.evaluations for g in timings[1]) / sum(g.wall for g in timings[1])
     steady = [g for gs in timings.values() for g in gs[1:]] or [
         g for gs in timings.values() for g in gs
     ]
@@ -260,6 +314,11 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
         },
         "evaluations_per_s": {str(w): round(t, 3) for w, t in throughput.items()},
         "efficiency": round(throughput[2] / (2 * throughput[1]), 4),
+        "two_runs_at_once_on_2_cpus": {
+            "evaluations_per_s": round(pair_evaluations / pair_wall, 3),
+            "efficiency_vs_1_cpu_whole_run": round(pair_evaluations / pair_wall / (2 * one_all), 4),
+            "busy_share": round(pair_busy, 4),
+        },
         "generations": {str(w): [g.as_dict() for g in gs] for w, gs in timings.items()},
         "task_s": {
             "mean": round(mean_task, 3),

@@ -66,5 +66,7 @@ def test_bench_farm_runs_the_same_work_on_one_and_two_cpus() -> None:
         shares = g["busy_share"] + g["barrier_idle_share"] + g["round_trip_idle_share"]
         assert shares == pytest.approx(1.0, abs=0.02)
     assert all(g["barrier_idle_share"] == 0.0 for g in one)
+    pair = report["two_runs_at_once_on_2_cpus"]
+    assert isinstance(pair, dict) and 0.0 < pair["busy_share"] <= 1.0
     efficiency = report["efficiency"]
     assert isinstance(efficiency, float) and 0.0 < efficiency <= 1.2
