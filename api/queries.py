@@ -61,19 +61,17 @@ def progress(session: Session, run: db.RunRow) -> RunProgress:
 
 
 def cancel(session: Session, run_id: int) -> None:
-    """Mark the run cancelled as ``robofarm cancel`` does (``db.set_run_status``: its
+    """Mark the run cancelled as ``robofarm cancel`` does (``db.cancel_run``: one
+    conditional update, so a run finishing at that moment is never overwritten; its
     coordinator's next lease renewal fails and it cancels its tasks). The caller commits.
-
-    The run's row is locked first (PostgreSQL), so a coordinator finishing it at the same
-    moment cannot be overwritten; raises ``db.NotFoundError`` or ``RunEndedError``.
+    Raises ``db.NotFoundError`` or ``RunEndedError``.
     """
-    stmt = select(db.Run.status).where(db.Run.id == run_id).with_for_update()
-    status = session.execute(stmt).scalar_one_or_none()
-    if status is None:
-        raise db.NotFoundError(f"run {run_id}: no such run")
-    if status in db.TERMINAL_RUN_STATUSES:
-        raise RunEndedError(f"run {run_id}: is already {status}")
-    db.set_run_status(session, run_id, "cancelled")
+    try:
+        ended = db.cancel_run(session, run_id)
+    except db.NotFoundError:
+        raise db.NotFoundError(f"run {run_id}: no such run") from None
+    if ended is not None:
+        raise RunEndedError(f"run {run_id}: is already {ended}")
 
 
 def _latest_diversity(session: Session, run_id: int) -> tuple[int, float] | None:

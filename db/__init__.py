@@ -36,6 +36,7 @@ from db.models import (
 from db.queries import (
     add_robots,
     best_robots,
+    cancel_run,
     claim_run,
     claimable_runs,
     create_run,
@@ -96,6 +97,7 @@ __all__ = [
     "add_robots",
     "bench_writes",
     "best_robots",
+    "cancel_run",
     "claim_run",
     "claimable_runs",
     "create_run",

@@ -76,6 +76,7 @@ from db.types import UTCDateTime, utcnow
 __all__ = [
     "add_robots",
     "best_robots",
+    "cancel_run",
     "claim_run",
     "claimable_runs",
     "create_run",
@@ -479,6 +480,34 @@ def set_run_status(
     )
     if _rowcount(session.execute(stmt)) != 1:
         raise NotFoundError(f"run_id: no run {run_id}")
+
+
+def cancel_run(session: Session, run_id: int, *, now: datetime | None = None) -> str | None:
+    """Cancel a run unless it has ended; returns None, or the terminal status it already had.
+
+    One conditional UPDATE, so a coordinator finishing the run at the same moment is never
+    overwritten, on SQLite as on PostgreSQL. Its coordinator's next ``renew_lease`` fails
+    and it cancels its tasks. Raises NotFoundError for no run.
+    """
+    moment = _now(now)
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id, Run.status.not_in(TERMINAL_RUN_STATUSES))
+        .values(
+            status="cancelled",
+            updated_at=moment,
+            finished_at=moment,
+            lease_owner=None,
+            lease_expires_at=None,
+        )
+        .execution_options(synchronize_session=False)
+    )
+    if _rowcount(session.execute(stmt)) == 1:
+        return None
+    status = session.execute(select(Run.status).where(Run.id == run_id)).scalar_one_or_none()
+    if status is None:
+        raise NotFoundError(f"run_id: no run {run_id}")
+    return str(status)
 
 
 def delete_run(session: Session, run_id: int) -> bool:

@@ -236,12 +236,12 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
     sessions = _sessions(args.db)
     with sessions() as session:
-        run = db.get_run(session, args.run)
-        if run is None:
-            raise UsageError(f"run: no run {args.run} in this database")
-        if run.status in db.TERMINAL_RUN_STATUSES:
-            raise UsageError(f"run: run {args.run} is already {run.status}")
-        db.set_run_status(session, args.run, "cancelled")
+        try:
+            ended = db.cancel_run(session, args.run)
+        except db.NotFoundError:
+            raise UsageError(f"run: no run {args.run} in this database") from None
+        if ended is not None:
+            raise UsageError(f"run: run {args.run} is already {ended}")
         session.commit()
     print(f"run {args.run} cancelled; its coordinator stops and cancels its tasks")
     return 0

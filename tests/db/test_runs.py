@@ -219,3 +219,25 @@ def test_claim_race_between_processes_has_one_winner(
     results = race(spawn_pool, _claim_at, db_url, run_ids)
     won = sorted(run_id for result in results for run_id in result)
     assert won == run_ids  # every run claimed, none twice
+
+
+def test_cancel_run_never_overwrites_a_run_that_has_ended(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    running, finished = make_run(), make_run()
+    with sessions() as session:
+        assert db.claim_run(session, running, "a", 60, now=T0)
+        db.set_run_status(session, finished, "finished")
+        session.commit()
+        assert db.cancel_run(session, running) is None
+        assert db.cancel_run(session, finished) == "finished"
+        assert db.cancel_run(session, running) == "cancelled"
+        session.commit()
+        run, done = db.get_run(session, running), db.get_run(session, finished)
+        assert run is not None and done is not None
+        assert (run.status, run.lease_owner, run.finished_at is not None) == ("cancelled", None, True)
+        assert done.status == "finished"
+        # Its coordinator learns at the next renewal.
+        assert not db.renew_lease(session, running, "a", 60)
+        with pytest.raises(db.NotFoundError, match="run_id: no run"):
+            db.cancel_run(session, 10**6)
