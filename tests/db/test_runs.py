@@ -235,7 +235,11 @@ def test_cancel_run_never_overwrites_a_run_that_has_ended(
         session.commit()
         run, done = db.get_run(session, running), db.get_run(session, finished)
         assert run is not None and done is not None
-        assert (run.status, run.lease_owner, run.finished_at is not None) == ("cancelled", None, True)
+        assert (run.status, run.lease_owner, run.finished_at is not None) == (
+            "cancelled",
+            None,
+            True,
+        )
         assert done.status == "finished"
         # Its coordinator learns at the next renewal.
         assert not db.renew_lease(session, running, "a", 60)
