@@ -23,3 +23,37 @@ def test_ci_runs_the_readme_test_command_verbatim() -> None:
     _, tests = _readme_commands()
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
     assert tests in ci
+
+
+def _documented_robofarm_commands() -> list[tuple[str, str]]:
+    """Every ``robofarm ...`` command in the shell blocks of the README and docs/."""
+    found = []
+    for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        text = path.read_text(encoding="utf-8")
+        for block in re.findall(r"```sh\n(.+?)\n```", text, flags=re.S):
+            joined = block.replace("\\\n", " ")
+            for line in joined.splitlines():
+                code = line.split(" #", 1)[0]
+                for part in re.split(r"&&|\|\|?|;|\$\(|\)", code):
+                    words = part.split()
+                    while words and re.match(r"^[A-Z_]+=", words[0]):
+                        words.pop(0)  # VAR=value prefixes
+                    if words and words[0].endswith("robofarm") and len(words) > 1:
+                        found.append((path.name, " ".join(words[1:])))
+    return found
+
+
+def test_every_documented_command_is_one_the_cli_accepts() -> None:
+    import shlex
+
+    from robofarm.cli import build_parser
+
+    commands = _documented_robofarm_commands()
+    assert len(commands) >= 20
+    parser = build_parser()
+    for where, command in commands:
+        args = shlex.split(re.sub(r"\s[<>]\s*\S+", "", command))  # drop redirections
+        try:
+            parser.parse_args(args)
+        except SystemExit as error:
+            raise AssertionError(f"{where}: `robofarm {command}` is refused") from error
