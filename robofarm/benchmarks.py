@@ -127,10 +127,10 @@ def bench_learn(*, seed: int = 0, budget: int = 30) -> dict[str, object]:
     }
 
 
-def bench_fidelity(*, robots: int = 100, seed: int = 0) -> dict[str, object]:
+def bench_fidelity(*, robots: int = 100, seed: int = 0, realisations: int = 1) -> dict[str, object]:
     from robofarm.fidelity import measure
 
-    return measure(robots=robots, seed=seed)
+    return measure(robots=robots, seed=seed, realisations=realisations)
 
 
 def bench_diversity(*, seed: int = 0) -> dict[str, object]:

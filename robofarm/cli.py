@@ -137,7 +137,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     runners: dict[str, Callable[[], dict[str, object]]] = {
         "sim": lambda: benchmarks.bench_sim(repeats=args.repeats),
-        "fidelity": lambda: benchmarks.bench_fidelity(robots=args.robots, seed=args.seed),
+        "fidelity": lambda: benchmarks.bench_fidelity(
+            robots=args.robots, seed=args.seed, realisations=args.realisations
+        ),
         "learn": lambda: benchmarks.bench_learn(seed=args.seed),
         "diversity": lambda: benchmarks.bench_diversity(seed=args.seed),
         "coordinator": lambda: benchmarks.bench_coordinator(quick=args.quick, seed=args.seed),
@@ -459,6 +461,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--repeats", type=_positive_int, default=5)
     bench.add_argument("--robots", type=_positive_int, default=100)
     bench.add_argument("--seed", type=_seed, default=0)
+    bench.add_argument(
+        "--realisations",
+        type=_positive_int,
+        default=1,
+        help="fidelity: also run every preset from K start offsets and average (default 1)",
+    )
     bench.add_argument(
         "--quick",
         action="store_true",
