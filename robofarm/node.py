@@ -13,6 +13,7 @@ import os
 import secrets
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -75,6 +76,22 @@ def node_environment() -> dict[str, str]:
     apply_cluster_env(env)
     check_token(env)
     return env
+
+
+def check_port_free(port: int) -> None:
+    """Ray's GCS listens on every interface; a port taken on any of them (here: Redis on
+    127.0.0.1:6379) makes `ray start` fail after a long wait with a traceback."""
+    if not 0 < port < 65536:
+        raise NodeError(f"--port {port}: must be a port number 1-65535")
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as servers bind
+        try:
+            probe.bind(("0.0.0.0", port))
+        except OSError as error:
+            raise NodeError(
+                f"--port {port}: already in use on this machine ({error.strerror}); another "
+                "Ray head or a Redis server? Give the head another --port"
+            ) from None
 
 
 def ray_executable() -> str:
@@ -190,6 +207,8 @@ def run_node(
     """Run ``ray start --block`` (and on a head, ``robofarm serve`` once Ray is up) until
     SIGTERM/SIGINT or until either ends; returns the exit code to leave with."""
     env = node_environment()
+    if head:
+        check_port_free(port)
     # The address Ray would pick, made explicit: the head's own driver (`robofarm serve`)
     # must connect under the IP its raylet registered with.
     node_ip = node_ip_address or _default_node_ip()

@@ -65,3 +65,17 @@ def test_env_prints_the_settings_as_exports() -> None:
     assert out.returncode == 0
     assert "export RAY_AUTH_MODE=token" in out.stdout
     assert "export RAY_grpc_client_keepalive_time_ms=" in out.stdout
+
+
+def test_a_head_on_a_taken_port_is_one_line(tmp_path: Path) -> None:
+    import socket
+
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        out = run_cli("node", "head", "--port", str(port), env=_env(RAY_AUTH_TOKEN_PATH=str(token)))
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and f"--port {port}: already in use" in out.stderr
