@@ -27,6 +27,7 @@ import tempfile
 import threading
 import time
 from collections.abc import Iterator, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -128,75 +129,66 @@ def bench_config(*, quick: bool, seed: int) -> RunConfig:
     )
 
 
-def measure(workers: int, config: RunConfig) -> list[GenerationTiming]:
-    """Drive one run of ``config`` on an embedded Ray of ``workers`` CPUs."""
-    with tempfile.TemporaryDirectory(prefix="robofarm-bench-farm-") as tmp:
-        engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
-        db.migrate(engine)
-        sessions = db.session_factory(engine)
-        with sessions() as session:
-            run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=config.seed)
-            session.commit()
-        dispatcher = TimingDispatcher(inner=RayDispatcher(num_cpus=workers), workers=workers)
-        try:
-            Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)
-        finally:
-            dispatcher.close()
-            engine.dispose()
-    return dispatcher.generations
-
-
-def measure_concurrent(workers: int, configs: Sequence[RunConfig]) -> tuple[int, float, float]:
-    """Drive the runs at once on an embedded Ray of ``workers`` CPUs, their tasks sharing
-    the CPUs (``RayDispatcher.sibling``), as ``robofarm serve --concurrent-runs`` does.
-    Returns the evaluations, the wall seconds from the first dispatch to the last result,
-    and the busy share of the CPUs over that time."""
+def _drive(workers: int, configs: Sequence[RunConfig]) -> tuple[list[TimingDispatcher], float]:
+    """Drive the runs of ``configs`` at once on an embedded Ray of ``workers`` CPUs, as
+    ``robofarm serve --concurrent-runs`` does (several runs share the CPUs through
+    ``RayDispatcher.sibling``; a single run uses the farm's own dispatcher). Returns each
+    run's timing dispatcher and the wall seconds from the first dispatch to the last result."""
     with tempfile.TemporaryDirectory(prefix="robofarm-bench-farm-") as tmp:
         engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
         db.migrate(engine)
         sessions = db.session_factory(engine)
         ids = []
-        for config in configs:
-            with sessions() as session:
+        with sessions() as session:
+            for config in configs:
                 ids.append(
                     db.create_run(session, config=config.model_dump(mode="json"), seed=config.seed)
                 )
-                session.commit()
+            session.commit()
         farm = RayDispatcher(num_cpus=workers)
-        timers = [TimingDispatcher(inner=farm.sibling(), workers=workers) for _ in ids]
-        errors: list[BaseException] = []
-
-        def drive(run_id: int, dispatcher: TimingDispatcher) -> None:
-            try:
-                Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)
-            except BaseException as error:  # re-raised in the calling thread below
-                errors.append(error)
-                raise
-
+        inners = [farm] if len(ids) == 1 else [farm.sibling() for _ in ids]
+        timers = [TimingDispatcher(inner=inner, workers=workers) for inner in inners]
         start = time.perf_counter()
-        threads = [
-            threading.Thread(target=drive, args=(i, t)) for i, t in zip(ids, timers, strict=True)
-        ]
         try:
-            for thread in threads:
-                thread.start()
-            for thread in threads:
-                thread.join()
+            with ThreadPoolExecutor(max_workers=len(ids)) as pool:
+                futures = [
+                    pool.submit(Coordinator(sessions=sessions, dispatcher=timer).run, run_id)
+                    for run_id, timer in zip(ids, timers, strict=True)
+                ]
+                for future in futures:
+                    future.result()
         finally:
             wall = time.perf_counter() - start
             for timer in timers:
                 timer.close()
-            farm.close()
+            if len(ids) > 1:
+                farm.close()  # the siblings above did not own the cluster
             engine.dispose()
-        if errors:
-            raise errors[0]
+    return timers, wall
+
+
+def measure(workers: int, config: RunConfig) -> list[GenerationTiming]:
+    """Drive one run of ``config`` on an embedded Ray of ``workers`` CPUs."""
+    timers, _ = _drive(workers, [config])
+    return timers[0].generations
+
+
+def measure_concurrent(workers: int, configs: Sequence[RunConfig]) -> tuple[int, float, float]:
+    """The runs at once on ``workers`` CPUs: their evaluations, the wall seconds, and the
+    busy share of the CPUs over that time."""
+    timers, wall = _drive(workers, configs)
     generations = [g for t in timers for g in t.generations]
     busy = sum(g.busy for g in generations)
     return sum(g.evaluations for g in generations), wall, busy / (workers * wall)
 
 
+def _steady(generations: Sequence[GenerationTiming]) -> Sequence[GenerationTiming]:
+    """The generations after the first (which starts Ray's workers), if there are any."""
+    return generations[1:] or generations
+
+
 def _throughput(generations: Sequence[GenerationTiming]) -> float:
-    steady = generations[1:] or generations
+    steady = _steady(generations)
     return sum(g.evaluations for g in steady) / sum(g.wall for g in steady)
 
 
@@ -292,12 +284,9 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     pair = [config, config.model_copy(update={"seed": config.seed + 1})]
     pair_evaluations, pair_wall, pair_busy = measure_concurrent(2, pair)
     one_all = sum(g.evaluations for g in timings[1]) / sum(g.wall for g in timings[1])
-    steady = [g for gs in timings.values() for g in gs[1:]] or [
-        g for gs in timings.values() for g in gs
-    ]
-    tasks = [s for g in steady for s in g.task_seconds]
+    tasks = [s for gs in timings.values() for g in _steady(gs) for s in g.task_seconds]
     mean_task = statistics.fmean(tasks)
-    two = timings[2][1:] or timings[2]
+    two = _steady(timings[2])
     round_trip = sum(g.round_trip_idle for g in two) / sum(g.tasks for g in two)
     # One 30-s evaluation under the bench's physics, from its own tasks.
     eval_s = mean_task / config.learning_budget * (30.0 / config.duration)
