@@ -306,19 +306,33 @@ def _add_db(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _add_farm(parser: argparse.ArgumentParser) -> None:
+def _add_farm(parser: argparse.ArgumentParser, *, json_summary: bool = True) -> None:
     parser.add_argument(
         "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
     )
     parser.add_argument(
         "--local", action="store_true", help="evaluate in this process, without Ray"
     )
-    parser.add_argument("--json", action="store_true", help="print a JSON summary, no bar")
+    if json_summary:
+        parser.add_argument("--json", action="store_true", help="print a JSON summary, no bar")
     parser.add_argument(
         "--lease-ttl",
         type=_positive_float,
         default=60.0,
         help="seconds after which a silent coordinator's run may be taken over (default 60)",
+    )
+
+
+def _add_polling(parser: argparse.ArgumentParser) -> None:
+    """The flags of a long-lived coordinator (``robofarm coordinator`` and ``serve``)."""
+    parser.add_argument(
+        "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
+    )
+    parser.add_argument(
+        "--concurrent-runs",
+        type=_positive_int,
+        default=1,
+        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
     )
 
 
@@ -375,16 +389,8 @@ def build_parser() -> argparse.ArgumentParser:
     daemon = sub.add_parser(
         "coordinator", help="drive queued and abandoned runs from the database, one by one"
     )
-    daemon.add_argument(
-        "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
-    )
     daemon.add_argument("--once", action="store_true", help="return when no run is left to claim")
-    daemon.add_argument(
-        "--concurrent-runs",
-        type=_positive_int,
-        default=1,
-        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
-    )
+    _add_polling(daemon)
     _add_db(daemon)
     _add_farm(daemon)
     daemon.set_defaults(func=cmd_coordinator)
@@ -397,26 +403,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     srv.add_argument("--port", type=_positive_int, default=8000, help="TCP port (default 8000)")
     _add_db(srv)
-    srv.add_argument(
-        "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
-    )
-    srv.add_argument("--local", action="store_true", help="evaluate in this process, no Ray")
+    _add_farm(srv, json_summary=False)
     srv.add_argument("--no-coordinator", action="store_true", help="only the API: runs stay queued")
-    srv.add_argument(
-        "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
-    )
-    srv.add_argument(
-        "--lease-ttl",
-        type=_positive_float,
-        default=60.0,
-        help="seconds after which a silent coordinator's run may be taken over (default 60)",
-    )
-    srv.add_argument(
-        "--concurrent-runs",
-        type=_positive_int,
-        default=1,
-        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
-    )
+    _add_polling(srv)
     srv.set_defaults(func=cmd_serve)
 
     cancel = sub.add_parser("cancel", help="cancel a run (its coordinator stops its tasks)")

@@ -48,14 +48,14 @@ def write_token(path: Path) -> None:
         handle.write(new_token() + "\n")
 
 
-def check_token(environ: dict[str, str]) -> str:
-    """Where the token comes from, or a NodeError saying how to give one.
+def check_token(environ: dict[str, str]) -> None:
+    """Refuse, with a NodeError saying how to give one, a node without the cluster's token.
 
     Ray falls back to ``~/.ray/auth_token`` too, but a farm's nodes must agree on one
     token, so robofarm asks for it explicitly rather than let each machine use its own.
     """
     if environ.get(TOKEN_ENV, "").strip():
-        return TOKEN_ENV
+        return
     path = environ.get(TOKEN_PATH_ENV, "").strip()
     if not path:
         raise NodeError(
@@ -68,7 +68,6 @@ def check_token(environ: dict[str, str]) -> str:
         raise NodeError(f"{TOKEN_PATH_ENV}={path}: cannot read the token ({error})") from None
     if not text:
         raise NodeError(f"{TOKEN_PATH_ENV}={path}: the token file is empty")
-    return TOKEN_PATH_ENV
 
 
 def node_environment() -> dict[str, str]:
@@ -136,7 +135,11 @@ class _Supervisor:
         self.children: list[subprocess.Popen[str]] = []
         self.signalled = threading.Event()
 
-    def start(self, argv: Sequence[str], env: dict[str, str]) -> subprocess.Popen[str]:
+    def start(
+        self, argv: Sequence[str], env: dict[str, str], ready: threading.Event | None = None
+    ) -> subprocess.Popen[str]:
+        """Start a child whose output is echoed here; ``ready`` is set once it prints
+        Ray's ready line."""
         # Own process group: a signal to the group of `ray start` reaches its raylet and GCS.
         child = subprocess.Popen(
             list(argv),
@@ -147,6 +150,7 @@ class _Supervisor:
             start_new_session=True,
         )
         self.children.append(child)
+        threading.Thread(target=_echo, args=(child, ready), daemon=True).start()
         return child
 
     def on_signal(self, signum: int, frame: FrameType | None) -> None:
@@ -182,12 +186,12 @@ def _signal_group(child: subprocess.Popen[str], signum: int) -> None:
         return
 
 
-def _echo(child: subprocess.Popen[str], prefix: str, ready: threading.Event | None) -> None:
+def _echo(child: subprocess.Popen[str], ready: threading.Event | None) -> None:
     stream = child.stdout
     if stream is None:
         return
     for line in stream:
-        sys.stdout.write(f"{prefix}{line}")
+        sys.stdout.write(line)
         sys.stdout.flush()
         if ready is not None and READY_LINE in line:
             ready.set()
@@ -227,8 +231,7 @@ def run_node(
     }
     try:
         ready = threading.Event()
-        ray_child = supervisor.start(argv, env)
-        threading.Thread(target=_echo, args=(ray_child, "", ready), daemon=True).start()
+        ray_child = supervisor.start(argv, env, ready)
         deadline = time.monotonic() + start_timeout
         while not ready.wait(0.2):
             if ray_child.poll() is not None or supervisor.signalled.is_set():
@@ -241,8 +244,7 @@ def run_node(
         if serve_argv is not None:
             serve_env = dict(env)
             serve_env["RAY_ADDRESS"] = f"{node_ip}:{port}"
-            serve = supervisor.start(serve_argv, serve_env)
-            threading.Thread(target=_echo, args=(serve, "", None), daemon=True).start()
+            supervisor.start(serve_argv, serve_env)
         return supervisor.wait()
     finally:
         for signum, handler in previous.items():

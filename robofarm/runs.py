@@ -198,16 +198,9 @@ def serve_runs(
                 if halt.is_set():
                     break
                 log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
-                coordinator = Coordinator(
-                    sessions=sessions, dispatcher=farm, lease_ttl=lease_ttl, stop=stop
+                finished += _drive_one(
+                    sessions, run.id, dispatcher=farm, lease_ttl=lease_ttl, stop=stop, log=log
                 )
-                try:
-                    state = coordinator.run(run.id)
-                except LeaseError as error:  # taken by another coordinator, cancelled, stopped
-                    log(str(error))
-                    continue
-                finished += 1
-                log(f"run {run.id}: finished at generation {state.generation}")
             if once and not candidates:
                 return finished
             if not candidates:
@@ -216,6 +209,29 @@ def serve_runs(
     finally:
         if own:
             farm.close()
+
+
+def _drive_one(
+    sessions: db.SessionFactory,
+    run_id: int,
+    *,
+    dispatcher: Dispatcher,
+    lease_ttl: float,
+    stop: threading.Event | None,
+    log: Callable[[str], None],
+) -> bool:
+    """Drive one claimable run to its end; False if another coordinator has it, it was
+    cancelled, or ``stop`` ended it (each is logged, none is an error here)."""
+    coordinator = Coordinator(
+        sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=stop
+    )
+    try:
+        state = coordinator.run(run_id)
+    except LeaseError as error:  # taken by another coordinator, cancelled, stopped
+        log(str(error))
+        return False
+    log(f"run {run_id}: finished at generation {state.generation}")
+    return True
 
 
 def _serve_concurrently(
@@ -236,16 +252,9 @@ def _serve_concurrently(
     def drive_one(run_id: int) -> bool:
         dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
         try:
-            coordinator = Coordinator(
-                sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=halt
+            return _drive_one(
+                sessions, run_id, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=halt, log=log
             )
-            try:
-                state = coordinator.run(run_id)
-            except LeaseError as error:  # taken by another coordinator, cancelled, stopped
-                log(str(error))
-                return False
-            log(f"run {run_id}: finished at generation {state.generation}")
-            return True
         finally:
             dispatcher.close()
 
