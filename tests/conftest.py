@@ -6,6 +6,7 @@ import os
 import subprocess
 import uuid
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 from sqlalchemy import create_engine, text
@@ -92,3 +93,15 @@ def run_cli(
         env={**os.environ, **(env or {})},
         timeout=timeout,
     )
+
+
+def dump_run_at(url: str, run_id: int) -> dict[str, Any]:
+    """``db.dump_run`` of a run in the database at ``url``, on an engine of its own."""
+    import db
+
+    engine = db.make_engine(url)
+    try:
+        with db.session_factory(engine)() as session:
+            return db.dump_run(session, run_id)
+    finally:
+        engine.dispose()

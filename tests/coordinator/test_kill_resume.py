@@ -12,7 +12,7 @@ from sqlalchemy import func, select
 
 import db
 from db.models import Robot
-from tests.conftest import TINY, robofarm_command, run_cli
+from tests.conftest import TINY, dump_run_at, robofarm_command, run_cli
 
 SETS = [f"--set={k}={'null' if v is None else v}" for k, v in TINY.items()]
 
@@ -31,15 +31,6 @@ def _create(url: str, seed: int) -> int:
     out = run_cli("run", "--queue-only", "--seed", str(seed), "--db", url, *SETS)
     assert out.returncode == 0, out.stderr
     return int(out.stdout.strip())
-
-
-def _dump(url: str, run_id: int) -> dict:
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            return db.dump_run(session, run_id)
-    finally:
-        engine.dispose()
 
 
 @pytest.mark.slow
@@ -82,4 +73,4 @@ def test_sigkill_at_several_points_then_resume(
         time.sleep(1.2)  # the dead coordinator's lease expires
     out = run_cli("resume", str(run_id), "--local", "--json", "--db", url, "--lease-ttl", "1")
     assert out.returncode == 0, out.stderr
-    assert _dump(url, run_id) == _dump(url, reference)
+    assert dump_run_at(url, run_id) == dump_run_at(url, reference)

@@ -19,6 +19,7 @@ from sqlalchemy import func, select
 
 import db
 from db.models import Robot, Sample
+from tests.conftest import dump_run_at
 from tests.farm.netns import PYTHON, Host, RayCluster, json_tail
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -43,15 +44,6 @@ def _robofarm(cluster: RayCluster, *args: str, timeout: float = 60) -> str:
     out = cluster.run([PYTHON, "-m", "robofarm", *args], timeout=timeout)
     assert out.returncode == 0, out.stderr[-3000:]
     return out.stdout
-
-
-def _dump(url: str, run_id: int) -> dict[str, Any]:
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            return db.dump_run(session, run_id)
-    finally:
-        engine.dispose()
 
 
 def _done_by_node(url: str, run_id: int) -> dict[str | None, int]:
@@ -91,7 +83,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     argv += ["--db", url, *SETS]
     out = subprocess.run(argv, capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-3000:]
-    dump = _dump(url, int(json_tail(out.stdout)["run"]))
+    dump = dump_run_at(url, int(json_tail(out.stdout)["run"]))
     assert len(dump["robots"]) == ROBOTS
     return dump
 
@@ -132,7 +124,7 @@ class _Run:
         except subprocess.TimeoutExpired:
             pytest.fail(f"the run did not finish in {timeout}s\n{self.tail()}")
         assert code == 0, self.tail()
-        return _dump(self.url, self.run_id)
+        return dump_run_at(self.url, self.run_id)
 
     def tail(self) -> str:
         """The coordinator's last words, and what the head's logs say about dead nodes."""
