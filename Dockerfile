@@ -8,7 +8,15 @@ ENV PYTHONUNBUFFERED=1 \
     # One thread per task: each Ray task is one CPU (robofarm sets this per task as well).
     OMP_NUM_THREADS=1 \
     OPENBLAS_NUM_THREADS=1 \
-    MKL_NUM_THREADS=1
+    MKL_NUM_THREADS=1 \
+    # The native collision filter (worker/collision.py), compiled into the image below.
+    ROBOFARM_CACHE_DIR=/opt/robofarm/cache
+
+# A C compiler for the native height-field collision filter: without it simulations give
+# the same results about 1.5x slower (worker/collision.py).
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends gcc libc6-dev \
+    && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/robofarm
 # Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest.
@@ -24,7 +32,8 @@ COPY coordinator ./coordinator
 COPY db ./db
 COPY api ./api
 COPY robofarm ./robofarm
-RUN pip install --no-deps . && rm -rf /opt/robofarm/build
+RUN pip install --no-deps . && rm -rf /opt/robofarm/build \
+    && python -c "from worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"
 
 # Ray keeps its sessions and logs under /tmp/ray; runs and their SQLite files (if any) in /data.
 RUN useradd --create-home --uid 1000 robofarm && mkdir /data && chown robofarm /data

@@ -10,6 +10,7 @@ import numpy as np
 from mujoco import rollout
 
 import robot
+from worker import collision
 from worker.presets import PRESETS
 from worker.simulation import control_table, simulator_for
 
@@ -36,12 +37,15 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
     params = robot.parameters(genome)
     out: dict[str, object] = {
         "robot": {"modules": body.size, "hinges": body.hinge_count, "mujoco": mujoco.__version__},
+        "native_collision": collision.install().reason,
         "repeats": repeats,
         "note": (
             "raw = mj_step(nstep) of the robot with no control updates (it rests); rollout = "
             "mujoco.rollout of the evaluation's own per-step controls (the same motion, all "
-            "in C). Moving costs more physics than resting, so evaluation/rollout is the "
-            "project's overhead and evaluation/raw adds the price of walking."
+            "in C). A walking robot and a resting one make different contacts, so only "
+            "evaluation/rollout isolates the project's overhead. stock_collision "
+            "= the evaluation with MuJoCo's own height-field collision instead of robofarm's "
+            "native filter (worker/collision.py), which gives the same fitness."
         ),
     }
     for name, preset in PRESETS.items():
@@ -63,6 +67,8 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
         raw: list[float] = []
         full: list[float] = []
         same: list[float] = []
+        stock: list[float] = []
+        identical = True
         for _ in range(repeats):
             started = time.process_time()
             rollout.rollout(model, rollout_data, initial[None], controls)
@@ -73,8 +79,16 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
             mujoco.mj_step(model, data, preset.steps)
             raw.append(time.process_time() - started)
             started = time.process_time()
-            sim.evaluate(params)
+            filtered = sim.evaluate(params).fitness
             full.append(time.process_time() - started)
+            # The same evaluation with MuJoCo's own height-field collision in the table.
+            collision.uninstall()
+            try:
+                started = time.process_time()
+                identical &= sim.evaluate(params).fitness == filtered
+                stock.append(time.process_time() - started)
+            finally:
+                collision.install()
         a, b, c = min(raw), min(full), min(same)
         out[name] = {
             "integrator": preset.integrator,
@@ -86,6 +100,9 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
             "rollout_same_controls_seconds": round(c, 4),
             "ratio_evaluation_to_raw": round(b / a, 4),
             "ratio_evaluation_to_rollout": round(b / c, 4),
+            "stock_collision_evaluation_seconds": round(min(stock), 4),
+            "native_filter_speedup": round(min(stock) / b, 3),
+            "native_filter_same_fitness": identical,
         }
     return out
 

@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from robot import Body
+from worker import collision
 from worker import geometry as geo
 from worker.presets import HINGE_CONTACTS, PhysicsPreset
 from worker.terrain import Terrain, TerrainSettings, make_terrain
@@ -206,7 +207,12 @@ def _lowest_point_and_footprint(
 
 
 def compile_robot(body: Body, preset: PhysicsPreset, terrain: Terrain | None = None) -> RobotModel:
-    """Compile and place the robot with its lowest point 0.1 m above the ground under it."""
+    """Compile and place the robot with its lowest point 0.1 m above the ground under it.
+
+    Every simulation starts from a compiled robot, so this is where the native collision
+    filter is put in place (once per process; it changes no result, only the time).
+    """
+    collision.install()
     terrain = terrain or make_terrain(TerrainSettings())
     spec, hinge_param, phase_offset = build_spec(body, preset, terrain)
     model = spec.compile()

@@ -1,0 +1,154 @@
+"""The native height-field collision filter: same contacts as MuJoCo, found in less time.
+
+Collision with the terrain was about three quarters of a simulation step, most of it
+MuJoCo's convex solver proving that a box near the ground does not touch a terrain prism.
+``csrc/hfield_box.c`` answers that question with a few separating-axis tests and hands every
+box that may touch to MuJoCo's own function, so every contact, and every trajectory, is bit
+for bit what stock MuJoCo computes (``tests/worker/test_collision.py``). It is an
+implementation speed-up, not a physics setting: it applies to every preset, ``paper``
+included, and a machine without it computes the very same numbers, only slower.
+
+The filter is compiled on first use against the installed MuJoCo's own headers (so the
+structs it reads are that version's) and cached per MuJoCo version and source. It needs a C
+compiler once per machine; without one, or with ``ROBOFARM_NATIVE_COLLISION=0``, MuJoCo's
+own function stays in place and a warning says so.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import warnings
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import mujoco
+
+ENV_SWITCH = "ROBOFARM_NATIVE_COLLISION"
+ENV_CACHE = "ROBOFARM_CACHE_DIR"
+SOURCE_NAME = "hfield_box.c"
+
+
+@dataclass(frozen=True, slots=True)
+class FilterStatus:
+    """Whether the filter is in MuJoCo's collision table, and if not, why not."""
+
+    active: bool
+    reason: str
+
+
+class NativeFilterWarning(UserWarning):
+    """The filter could not be used; simulations fall back to MuJoCo's (same results)."""
+
+
+_lock = threading.Lock()
+_library: ctypes.CDLL | None = None
+_status: FilterStatus | None = None
+
+
+def _source() -> bytes:
+    return (resources.files("worker") / "csrc" / SOURCE_NAME).read_bytes()
+
+
+def _mujoco_paths() -> tuple[Path, Path]:
+    """The headers and the shared library of the MuJoCo this process has loaded."""
+    root = Path(mujoco.__file__).parent
+    libraries = sorted(root.glob("libmujoco.so*"))
+    if not libraries:
+        raise OSError(f"no libmujoco.so* next to {root} (only Linux wheels are supported)")
+    return root / "include", libraries[-1]
+
+
+def cache_dir() -> Path:
+    if os.environ.get(ENV_CACHE):
+        return Path(os.environ[ENV_CACHE])
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "robofarm"
+
+
+def library_path() -> Path:
+    """Where the filter built for this MuJoCo and this source lives."""
+    digest = hashlib.sha256(_source()).hexdigest()[:12]
+    tag = f"{mujoco.__version__}-{digest}-{sys.platform}-{os.uname().machine}"
+    return cache_dir() / f"hfield_box-{tag}.so"
+
+
+def _compiler() -> str:
+    for name in (os.environ.get("CC"), "cc", "gcc"):
+        if name and shutil.which(name):
+            return name
+    raise OSError("no C compiler found (set CC, or install gcc)")
+
+
+def build(target: Path) -> Path:
+    """Compile the filter into ``target`` atomically: concurrent workers never load half a file."""
+    include, library = _mujoco_paths()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(dir=target.parent) as tmp:
+        source = Path(tmp) / SOURCE_NAME
+        source.write_bytes(_source())
+        output = Path(tmp) / target.name
+        command = [
+            _compiler(), "-O2", "-fPIC", "-shared", "-std=c99", f"-I{include}",
+            str(source), "-o", str(output),
+            f"-L{library.parent}", f"-l:{library.name}", f"-Wl,-rpath,{library.parent}", "-lm",
+        ]  # fmt: skip
+        done = subprocess.run(command, capture_output=True, text=True, check=False)
+        if done.returncode != 0:
+            message = (done.stderr.strip().splitlines() or ["(no output)"])[-1]
+            raise OSError(f"compiling {SOURCE_NAME} failed: {message}")
+        os.replace(output, target)
+    return target
+
+
+def install() -> FilterStatus:
+    """Put the filter in place for this process (idempotent); never raises."""
+    global _library, _status
+    with _lock:
+        if _library is not None and _library.robofarm_installed():
+            return FilterStatus(True, "active")
+        if os.environ.get(ENV_SWITCH, "1") == "0":
+            _status = FilterStatus(False, f"switched off by {ENV_SWITCH}=0")
+            return _status
+        if _status is not None and not _status.active and _library is None:
+            return _status  # already failed in this process: warn once
+        try:
+            if _library is None:
+                target = library_path()
+                if not target.exists():
+                    build(target)
+                _library = ctypes.CDLL(str(target))
+            _library.robofarm_install()
+            _status = FilterStatus(True, "active")
+        except OSError as error:
+            _status = FilterStatus(False, str(error))
+            warnings.warn(
+                f"robofarm's native collision filter is unavailable ({error}); simulations "
+                "use MuJoCo's own height-field collision: the same results, about 1.5x slower",
+                NativeFilterWarning,
+                stacklevel=2,
+            )
+        return _status
+
+
+def uninstall() -> None:
+    """Give MuJoCo its own function back (for measuring the filter against it)."""
+    with _lock:
+        if _library is not None:
+            _library.robofarm_uninstall()
+
+
+def status() -> FilterStatus:
+    with _lock:
+        if _library is not None:
+            if _library.robofarm_installed():
+                return FilterStatus(True, "active")
+            return FilterStatus(False, "uninstalled in this process")
+        return _status or FilterStatus(False, "not installed in this process")
