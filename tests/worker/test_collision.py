@@ -68,7 +68,14 @@ def test_trajectories_are_bit_for_bit_those_of_stock_mujoco(
     assert np.array_equal(filtered, stock)
 
 
-def _box_on_terrain() -> tuple[mujoco.MjModel, mujoco.MjData]:
+# The terrain as robofarm places it, and moved and tilted: the filter works in the field's frame.
+_PLACEMENTS = {
+    "level": ([0.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]),
+    "tilted": ([0.3, -0.2, 0.1], [0.98, 0.1, 0.15, 0.05]),
+}
+
+
+def _box_on_terrain(placement: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
     terrain = make_terrain(TerrainSettings())
     ts = terrain.settings
     spec = mujoco.MjSpec()
@@ -79,7 +86,10 @@ def _box_on_terrain() -> tuple[mujoco.MjModel, mujoco.MjData]:
         ncol=ts.grid,
         userdata=terrain.normalized().ravel().tolist(),
     )
-    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="t")
+    pos, quat = _PLACEMENTS[placement]
+    spec.worldbody.add_geom(
+        type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="t", pos=pos, quat=quat
+    )
     body = spec.worldbody.add_body(name="box")
     body.add_freejoint()
     body.add_geom(name="box", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.03])
@@ -87,7 +97,7 @@ def _box_on_terrain() -> tuple[mujoco.MjModel, mujoco.MjData]:
     return model, mujoco.MjData(model)
 
 
-_MODEL, _DATA = _box_on_terrain()
+_MODELS = {name: _box_on_terrain(name) for name in _PLACEMENTS}
 _HEIGHTS = make_terrain(TerrainSettings()).heights
 
 
@@ -100,6 +110,7 @@ def _contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[float, .
 
 @settings(max_examples=300, deadline=None)
 @given(
+    placement=st.sampled_from(sorted(_PLACEMENTS)),
     x=st.floats(-9.9, 9.9),
     y=st.floats(-9.9, 9.9),
     lift=st.floats(-0.05, 0.12),
@@ -109,6 +120,7 @@ def _contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[float, .
     ),
 )
 def test_any_box_pose_gets_exactly_mujocos_contacts(
+    placement: str,
     x: float,
     y: float,
     lift: float,
@@ -116,12 +128,15 @@ def test_any_box_pose_gets_exactly_mujocos_contacts(
     quat: tuple[float, float, float, float],
 ) -> None:
     """Boxes of any size and orientation, from under the surface to clear above it."""
-    model, data = _MODEL, _DATA
+    model, data = _MODELS[placement]
     model.geom_size[1] = half
     model.geom_rbound[1] = float(np.linalg.norm(half))
     step = 20.0 / 99
     row, col = round((y + 10) / step), round((x + 10) / step)
-    data.qpos[:3] = [x, y, _HEIGHTS[row, col] + lift]
+    # A point (x, y) above the field's grid, lifted off its surface, in world coordinates.
+    local = np.array([x, y, _HEIGHTS[row, col] + lift])
+    mujoco.mj_kinematics(model, data)
+    data.qpos[:3] = data.geom_xpos[0] + data.geom_xmat[0].reshape(3, 3) @ local
     data.qpos[3:] = np.asarray(quat) / np.linalg.norm(quat)
     collision.install()
     filtered = _contacts(model, data)
