@@ -109,6 +109,31 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
     return 0
 
 
+def read_params(text: str, expected: int) -> tuple[float, ...]:
+    """Controller parameters given on the command line: a JSON list, or a file holding one
+    (what a run's ``learned_params`` column or ``GET /runs/{id}/best`` gives back)."""
+    source = text
+    if not text.lstrip().startswith("["):
+        try:
+            with open(text, encoding="utf-8") as handle:
+                source = handle.read()
+        except OSError as error:
+            raise UsageError(f"--params: {text}: cannot read ({error.strerror})") from None
+    try:
+        values = json.loads(source)
+    except json.JSONDecodeError:
+        raise UsageError("--params: must be a JSON list of numbers") from None
+    if not isinstance(values, list) or not all(
+        isinstance(v, int | float) and not isinstance(v, bool) for v in values
+    ):
+        raise UsageError("--params: must be a JSON list of numbers")
+    if len(values) != expected:
+        raise UsageError(f"--params: this robot takes {expected} values, got {len(values)}")
+    if not all(0.0 <= v <= 1.0 for v in values):
+        raise UsageError("--params: every value must lie in [0, 1]")
+    return tuple(float(v) for v in values)
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     from robofarm.evaluate import evaluate_command
 
@@ -116,8 +141,16 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     preset = get_preset(args.preset)
     if args.duration is not None:
         preset = preset.with_duration(args.duration)
+    params = None
+    if args.params is not None:
+        params = read_params(args.params, len(robot.parameters(genome)))
     report = evaluate_command(
-        genome, preset=preset, learn=args.learn, seed=args.seed, progress=not args.json
+        genome,
+        preset=preset,
+        learn=args.learn,
+        seed=args.seed,
+        progress=not args.json,
+        params=params,
     )
     if args.json:
         _print_json(report)
@@ -362,6 +395,11 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--learn", type=_positive_int, default=1, help="BO samples (1 = no learning)")
     ev.add_argument("--seed", type=_seed, default=0, help="seed of the learner")
     ev.add_argument("--duration", type=_positive_float, help="simulated seconds (default 30)")
+    ev.add_argument(
+        "--params",
+        help="controller parameters instead of the genome's own: a JSON list or a file of one "
+        "(a robot's learned_params, to re-evaluate a winner under another preset)",
+    )
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=cmd_evaluate)
 

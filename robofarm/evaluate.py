@@ -19,10 +19,13 @@ def evaluate_command(
     learn: int = 1,
     seed: int = 0,
     progress: bool = True,
+    params: tuple[float, ...] | None = None,
 ) -> dict[str, object]:
+    """``params`` replace the genome's own parameters (the single trial, or where learning
+    starts), so a robot's learned controller can be re-run under another preset."""
     body = robot.develop(genome)
     sim = simulator_for(body, preset)
-    x0 = robot.parameters(genome)
+    x0 = robot.parameters(genome) if params is None else params
     unstable = 0
     bar = tqdm(
         total=learn, desc="samples", unit="sim", disable=not progress or learn == 1, leave=False

@@ -53,6 +53,32 @@ def test_evaluate_json_with_learning(tmp_path) -> None:  # type: ignore[no-untyp
     assert "best so far" in text.stdout and text.stdout.strip().endswith("m")
 
 
+def test_evaluate_with_given_params_equals_the_genome_carrying_them(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """``--params`` (a run's learned_params) run exactly as a genome holding those values."""
+    genome = robot.loads(run_cli("genome", "random", "--seed", "4").stdout)
+    (tmp_path / "robot.json").write_text(robot.dumps(genome))
+    count = len(robot.parameters(genome))
+    params = [round(0.1 + 0.8 * i / count, 3) for i in range(count)]
+    (tmp_path / "params.json").write_text(json.dumps(params))
+    file = str(tmp_path / "robot.json")
+    args = ("--preset", "fast", "--duration", "1", "--json")
+    given = run_cli("evaluate", file, "--params", json.dumps(params), *args)
+    from_file = run_cli("evaluate", file, "--params", str(tmp_path / "params.json"), *args)
+    own = run_cli("evaluate", file, *args)
+    assert given.returncode == 0, given.stderr
+    report = json.loads(given.stdout)
+    assert report["best_params"] == params
+    assert json.loads(from_file.stdout)["fitness"] == report["fitness"]
+    assert json.loads(own.stdout)["fitness"] != report["fitness"]
+    short = run_cli("evaluate", file, "--params", "[0.5]")
+    assert short.returncode == 2
+    assert short.stderr.strip() == (
+        f"robofarm: error: --params: this robot takes {count} values, got 1"
+    )
+    high = run_cli("evaluate", file, "--params", json.dumps([2.0] * count))
+    assert high.returncode == 2 and "every value must lie in [0, 1]" in high.stderr
+
+
 @pytest.mark.parametrize(
     ("args", "stdin", "message"),
     [
