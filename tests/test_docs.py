@@ -52,7 +52,9 @@ def test_every_documented_command_is_one_the_cli_accepts() -> None:
     assert len(commands) >= 20
     parser = build_parser()
     for where, command in commands:
-        args = shlex.split(re.sub(r"\s[<>]\s*\S+", "", command))  # drop redirections
+        command = re.sub(r"\s[<>]\s*\S+", "", command)  # drop redirections
+        command = re.sub(r"\$\w+", "1", command)  # a shell loop's $variable: any value
+        args = shlex.split(command)
         try:
             parser.parse_args(args)
         except SystemExit as error:
