@@ -2,10 +2,11 @@
 
 from fastapi import APIRouter
 
-from api.routes import health, runs
+from api.routes import health, page, runs
 
 api_router = APIRouter()
 api_router.include_router(health.router)
 api_router.include_router(runs.router)
+api_router.include_router(page.router)
 
 __all__ = ["api_router"]

@@ -92,7 +92,8 @@ def best_robots(
 )
 def cancel_run(run_id: RunId, session: SessionDep) -> RunPublic:
     """Cancel a queued or running run, as ``robofarm cancel`` does: its coordinator stops
-    within a lease renewal and cancels its tasks; what was evaluated is kept."""
+    within a lease renewal and cancels its Ray tasks; what was evaluated is kept. A
+    coordinator evaluating in-process (``--local``) notices only between robots."""
     try:
         queries.cancel(session, run_id)
     except db.NotFoundError as error:

@@ -1,0 +1,404 @@
+"""The dashboard at ``/``: one offline page (checked over the TestClient), and what a
+researcher sees and does with it in headless Chromium against a real uvicorn server over
+a database that holds a finished run."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import socket
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import httpx
+import pytest
+import uvicorn
+from fastapi.testclient import TestClient
+
+import db
+import robot
+from api import create_app
+from api.routes.page import ASSETS
+from tests.api.conftest import drive_all, launch
+
+if TYPE_CHECKING:
+    from playwright.sync_api import BrowserContext, ConsoleMessage, Page, Request
+
+CHROMIUM = Path(os.environ.get("ROBOFARM_CHROMIUM", "/usr/bin/chromium"))
+"""Debian's Chromium (``apt-get install chromium``), or ``$ROBOFARM_CHROMIUM``. Playwright's
+own browser download (``playwright install``) is never used: it needs the internet."""
+
+CHROMIUM_ARGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    # Without these Chromium keeps calling home, and on a closed network its connections,
+    # the page's included, are refused.
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
+
+BEST_LIMIT = 5  # the number of best robots the page asks for (BEST_LIMIT in dashboard.js)
+
+
+# ---- the page as files --------------------------------------------------------------
+
+
+@pytest.fixture
+def page_client(sqlite_url: str) -> Iterator[TestClient]:
+    with TestClient(create_app(database_url=sqlite_url)) as client:
+        yield client
+
+
+def _served(client: TestClient) -> dict[str, str]:
+    """The text of the page and of every asset it loads, by URL path."""
+    texts = {"/": client.get("/").text}
+    for name in ASSETS:
+        texts[f"/static/{name}"] = client.get(f"/static/{name}").text
+    return texts
+
+
+def test_the_dashboard_is_one_html_page_with_its_assets(page_client: TestClient) -> None:
+    page = page_client.get("/")
+    assert page.status_code == 200
+    assert page.headers["content-type"] == "text/html; charset=utf-8"
+    assert "default-src 'none'" in page.headers["content-security-policy"]
+    assert '<script type="module" src="static/dashboard.js">' in page.text
+    assert '<link rel="stylesheet" href="static/dashboard.css">' in page.text
+    for name, media_type in ASSETS.items():
+        asset = page_client.get(f"/static/{name}")
+        assert asset.status_code == 200, name
+        assert asset.headers["content-type"] == media_type, name
+        assert asset.text == (resources.files("api") / "static" / name).read_text("utf-8")
+    shipped = {p.name for p in (resources.files("api") / "static").iterdir()}
+    assert shipped == {"dashboard.html", *ASSETS}  # a new file must be listed to be served
+    for missing in ("/static/nothing.js", "/static/dashboard.html", "/static/..%2Fapp.py"):
+        response = page_client.get(missing)
+        assert response.status_code == 404, missing
+    assert page_client.get("/static/nothing.js").json() == {
+        "detail": "static/nothing.js: no such file"
+    }
+
+
+def test_the_page_references_only_its_own_server(page_client: TestClient) -> None:
+    for path, text in _served(page_client).items():
+        assert "://" not in text, f"{path} names another host: the page must work offline"
+        assert "@import" not in text and "url(" not in text, path
+    html = _served(page_client)["/"]
+    for ref in re.findall(r'(?:src|href)="([^"]*)"', html):
+        assert ref.startswith(("static/", "data:")), ref
+    script = _served(page_client)["/static/dashboard.js"]
+    assert re.findall(r"\bfetch\(\s*([^,)]+)", script) == ["path"]  # only through api()
+    for url in re.findall(r"\bapi\(\s*[`\"]([^`\"]*)", script):
+        assert url.startswith("runs"), url  # relative: the server that served the page
+
+
+# ---- a real server and a real browser -----------------------------------------------
+
+
+@dataclass
+class Live:
+    """A uvicorn server in a thread, over a database holding one finished TINY run."""
+
+    base: str
+    run_id: int
+    sessions: db.SessionFactory
+
+    def get(self, path: str, **params: Any) -> Any:
+        response = httpx.get(f"{self.base}{path}", params=params, timeout=10)
+        response.raise_for_status()
+        return response.json()
+
+    def post(self, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
+        return httpx.post(f"{self.base}{path}", json=body, timeout=10)
+
+
+@pytest.fixture(scope="module")
+def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
+    url = f"sqlite:///{tmp_path_factory.mktemp('dashboard') / 'robofarm.sqlite'}"
+    engine = db.make_engine(url)
+    sessions = db.session_factory(engine)
+    with TestClient(create_app(database_url=url)) as client:
+        run_id = launch(client)["id"]
+    assert drive_all(sessions) == 1
+
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.bind(("127.0.0.1", 0))  # a free port, held from here on: no race for it
+    port = listener.getsockname()[1]
+    server = uvicorn.Server(
+        uvicorn.Config(create_app(database_url=url), log_level="warning", lifespan="on")
+    )
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [listener]}, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    try:
+        yield Live(base=f"http://127.0.0.1:{port}", run_id=run_id, sessions=sessions)
+    finally:
+        server.should_exit = True
+        thread.join(15)
+        listener.close()
+        engine.dispose()
+
+
+@pytest.fixture(scope="module")
+def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BrowserContext]:
+    """Headless Chromium with a fresh profile. Missing, it fails the tests (CI installs
+    it), rather than skipping them unseen."""
+    if not CHROMIUM.is_file():
+        pytest.fail(
+            f"{CHROMIUM} is missing: install Debian's Chromium with "
+            "`apt-get install -y chromium` (.ci/run does), or set ROBOFARM_CHROMIUM"
+        )
+    try:
+        from playwright.sync_api import sync_playwright
+    except ImportError:
+        pytest.fail("playwright is missing: pip install -e '.[dev]' (never `playwright install`)")
+    with sync_playwright() as playwright:
+        context = playwright.chromium.launch_persistent_context(
+            str(tmp_path_factory.mktemp("chromium-profile")),
+            executable_path=str(CHROMIUM),
+            headless=True,
+            args=CHROMIUM_ARGS,
+            viewport={"width": 1400, "height": 1000},
+            accept_downloads=True,
+        )
+        yield context
+        context.close()
+
+
+@dataclass
+class Watched:
+    """A page, with every request it made and every error it logged."""
+
+    page: Page
+    base: str
+    requests: list[str] = field(default_factory=list)
+    errors: list[str] = field(default_factory=list)
+
+    def check(self, *, expected_statuses: tuple[int, ...] = ()) -> None:
+        """No script error, no refused resource (a CSP violation is logged as an error),
+        and every request to the server that served the page."""
+        allowed = [f"status of {code} " for code in expected_statuses]
+        errors = [e for e in self.errors if not any(a in e for a in allowed)]
+        assert errors == [], errors
+        foreign = [u for u in self.requests if not u.startswith((f"{self.base}/", "data:"))]
+        assert foreign == [], foreign
+
+
+@pytest.fixture
+def watched(browser: BrowserContext, live: Live) -> Iterator[Watched]:
+    page = browser.new_page()
+    watch = Watched(page=page, base=live.base)
+
+    def on_console(message: ConsoleMessage) -> None:
+        if message.type == "error":
+            watch.errors.append(message.text)
+
+    def on_request(request: Request) -> None:
+        watch.requests.append(request.url)
+
+    page.on("console", on_console)
+    page.on("pageerror", lambda error: watch.errors.append(str(error)))
+    page.on("request", on_request)
+    yield watch
+    page.close()
+
+
+def _row(page: Page, run_id: int) -> Any:
+    return page.locator(f'[data-testid="run-row"][data-run-id="{run_id}"]')
+
+
+def _points(page: Page, chart: str, series: str) -> list[tuple[float, float]]:
+    raw = page.locator(f'[data-testid="{chart}"] polyline[data-series="{series}"]').get_attribute(
+        "points"
+    )
+    assert raw is not None, (chart, series)
+    return [(float(x), float(y)) for x, y in (p.split(",") for p in raw.split())]
+
+
+def _select(page: Page, run_id: int) -> None:
+    _row(page, run_id).click()
+    page.wait_for_selector(f'[data-testid="detail"][data-generations]:has-text("Run {run_id}")')
+
+
+@pytest.mark.browser
+def test_a_finished_run_shows_its_curves_and_best_genomes(
+    live: Live, watched: Watched, tmp_path: Path
+) -> None:
+    from playwright.sync_api import expect
+
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=0")
+    progress = live.get(f"/runs/{live.run_id}")
+    row = _row(page, live.run_id)
+    expect(row).to_have_attribute("data-status", "finished")
+    expect(row.locator('[data-col="status"]')).to_have_text("finished")
+    expect(row.locator('[data-col="generation"]')).to_have_text("2 / 2")
+    evaluations = f"{progress['live_evaluations']:,} / {progress['max_evaluations']:,}"
+    expect(row.locator('[data-col="evaluations"]')).to_have_text(evaluations)
+    expect(row.locator('[data-col="best"]')).to_have_text(f"{progress['best_so_far']:.3f}")
+    expect(row.locator('[data-col="progress"]')).to_have_attribute("data-fraction", "1")
+    expect(page.get_by_test_id("detail")).to_be_hidden()
+
+    _select(page, live.run_id)
+    expect(row).to_have_attribute("aria-selected", "true")
+    generations = live.get(f"/runs/{live.run_id}/generations")
+    with live.sessions() as session:
+        assert len(generations) == len(db.generation_stats(session, live.run_id)) == 3
+    for chart in ("chart-fitness-generations", "chart-fitness-evaluations"):
+        best, mean = _points(page, chart, "best"), _points(page, chart, "mean")
+        so_far = _points(page, chart, "best_so_far")
+        assert len(best) == len(mean) == len(so_far) == len(generations), chart
+        assert [x for x, _ in best] == sorted({x for x, _ in best}), chart  # left to right
+        for (_, y_best), (_, y_mean) in zip(best, mean, strict=True):
+            assert y_best <= y_mean + 1e-6, chart  # best is never below mean (SVG y grows down)
+        figure = page.get_by_test_id(chart)
+        assert figure.locator('[data-tick="x"]').count() >= 2, chart
+        assert figure.locator('[data-tick="y"]').count() >= 2, chart
+        expect(figure.get_by_test_id("y-label")).to_have_text("fitness (m forward)")
+        expect(figure.get_by_test_id("legend")).to_contain_text("best")
+        expect(figure.get_by_test_id("legend")).to_contain_text("mean")
+    expect(page.get_by_test_id("chart-fitness-generations").get_by_test_id("x-label")).to_have_text(
+        "generation"
+    )
+    expect(page.get_by_test_id("chart-fitness-evaluations").get_by_test_id("x-label")).to_have_text(
+        "function evaluations"
+    )
+    diversity = _points(page, "chart-diversity", "diversity")
+    assert len(diversity) == len([g for g in generations if g["diversity"] is not None]) == 3
+    expect(page.get_by_test_id("chart-diversity").get_by_test_id("legend")).to_contain_text(
+        "tree edit distance"
+    )
+    expect(page.get_by_test_id("cancel-run")).to_be_hidden()  # a finished run has ended
+
+    best_robots = live.get(f"/runs/{live.run_id}/best", limit=BEST_LIMIT)
+    expect(page.get_by_test_id("best-row")).to_have_count(len(best_robots))
+    links = page.get_by_test_id("download-genome")
+    for index in (0, len(best_robots) - 1):
+        with page.expect_download() as info:
+            links.nth(index).click()
+        download = info.value
+        robot_id = best_robots[index]["robot_id"]
+        assert download.suggested_filename == f"run-{live.run_id}-robot-{robot_id}.json"
+        text = Path(download.path()).read_text(encoding="utf-8")
+        assert json.loads(text) == best_robots[index]["genome"]
+        robot.loads(text)  # a genome the CLI takes (`robofarm mjcf` it)
+
+    shot = page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
+    assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 10_000
+    assert (tmp_path / "dashboard.png").read_bytes() == shot
+    assert int.from_bytes(shot[16:20], "big") == 1400  # IHDR width: the viewport's
+    Path("/tmp/dashboard.png").write_bytes(shot)
+    watched.check()
+
+
+@pytest.mark.browser
+def test_the_launch_form_shows_the_apis_422_then_queues_a_run(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=0")
+    expect(_row(page, live.run_id)).to_be_visible()
+    before = live.get("/runs")
+
+    overrides = {"population_size": -1, "mutation.sigma": 3}
+    refused = live.post("/runs", {"preset": "quick", "overrides": overrides})
+    assert refused.status_code == 422
+    problems = refused.json()["detail"]
+    assert [p["loc"][-1] for p in problems] == ["population_size", "mutation.sigma"]
+    page.fill("#launch-overrides", json.dumps(overrides))
+    page.click("#launch-submit")
+    shown = page.get_by_test_id("launch-errors").locator("li")
+    expect(shown).to_have_text([p["msg"] for p in problems])  # the API's words, each field
+    expect(shown.first).to_contain_text("population_size")
+    expect(page.locator("#launch-overrides")).to_have_attribute("aria-invalid", "true")
+    assert live.get("/runs") == before  # nothing written
+    with live.sessions() as session:
+        assert len(db.list_runs(session)) == len(before)
+
+    page.fill("#launch-overrides", "")
+    page.fill("#launch-seed", "seven")
+    page.click("#launch-submit")
+    expect(shown).to_have_count(1)
+    expect(shown).to_contain_text("seed: ")
+    expect(page.locator("#launch-seed")).to_have_attribute("aria-invalid", "true")
+    expect(page.locator("#launch-overrides")).not_to_have_attribute("aria-invalid", "true")
+    expect(page.get_by_test_id("run-row")).to_have_count(len(before))
+
+    page.fill("#launch-overrides", "{not json")
+    page.click("#launch-submit")
+    expect(page.get_by_test_id("launch-errors")).to_contain_text("overrides: not valid JSON")
+
+    page.select_option("#launch-preset", "quick")
+    page.fill("#launch-seed", "11")
+    page.fill("#launch-name", "from the page")
+    page.fill("#launch-overrides", json.dumps({"generations": 1, "population_size": 4}))
+    page.click("#launch-submit")
+    expect(page.get_by_test_id("launch-errors").locator("li")).to_have_count(0)
+    expect(page.locator("#launch-overrides")).not_to_have_attribute("aria-invalid", "true")
+    after = live.get("/runs")
+    assert len(after) == len(before) + 1
+    new = after[-1]
+    assert new["status"] == "queued" and new["name"] == "from the page" and new["seed"] == 11
+    config = live.get(f"/runs/{new['id']}")["config"]
+    assert config["generations"] == 1 and config["population_size"] == 4
+    expect(page.get_by_test_id("launch-status")).to_have_text(f"Run {new['id']} queued.")
+    row = _row(page, new["id"])
+    expect(row).to_have_attribute("data-status", "queued")
+    expect(row).to_have_attribute("aria-selected", "true")  # the new run is the one watched
+    expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {new['id']}: from the page")
+
+    page.once("dialog", lambda dialog: dialog.accept())
+    page.get_by_test_id("cancel-run").click()
+    expect(row).to_have_attribute("data-status", "cancelled")
+    assert live.get(f"/runs/{new['id']}")["status"] == "cancelled"
+    expect(page.get_by_test_id("cancel-run")).to_be_hidden()
+    watched.check(expected_statuses=(422,))
+
+
+@pytest.mark.browser
+def test_it_refreshes_itself_and_keeps_the_selection(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=1")
+    expect(page.get_by_test_id("refresh-status")).to_contain_text("refreshing every 1 s")
+    _select(page, live.run_id)
+    created = live.post("/runs", {"preset": "quick", "name": "from outside"})
+    assert created.status_code == 201
+    other = created.json()["id"]
+    try:
+        expect(_row(page, other)).to_have_attribute("data-status", "queued", timeout=10_000)
+        refreshes = page.locator("body").get_attribute("data-refreshes")
+        expect(page.locator("body")).not_to_have_attribute("data-refreshes", refreshes or "")
+        expect(_row(page, live.run_id)).to_have_attribute("aria-selected", "true")
+        expect(_row(page, other)).to_have_attribute("aria-selected", "false")
+        expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {live.run_id}")
+        assert len(_points(page, "chart-diversity", "diversity")) == 3
+
+        page.reload()  # the selection is in the URL: a reload keeps it too
+        expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {live.run_id}")
+        expect(_row(page, live.run_id)).to_have_attribute("aria-selected", "true")
+    finally:
+        assert live.post(f"/runs/{other}/cancel").status_code == 200
+
+    page.clock.install()
+    page.goto(f"{live.base}/?refresh=0")
+    expect(page.get_by_test_id("refresh-status")).to_contain_text("auto-refresh off")
+    expect(page.locator("body")).to_have_attribute("data-refreshes", "1")
+    page.clock.fast_forward("01:00")  # a minute on the page's clock: no timer was set
+    page.evaluate("() => new Promise((done) => setTimeout(done, 0))")
+    expect(page.locator("body")).to_have_attribute("data-refreshes", "1")
+    watched.check()
