@@ -123,3 +123,8 @@ class RobotPublic(BaseModel):
     evaluations: int | None
     unstable_samples: int
     genome: dict[str, Any]
+    learned_genome: dict[str, Any] | None = Field(
+        description="the genome with the controller it learned written into its hinges: the "
+        "robot its fitness was measured as (`robofarm evaluate` it under the run's physics "
+        "and duration to get the fitness back); null before it is evaluated"
+    )

@@ -15,6 +15,7 @@ from fastapi import APIRouter, HTTPException, Query, status
 from sqlalchemy.orm import Session
 
 import db
+import robot
 from api import queries
 from api.deps import RunId, SessionDep
 from api.schemas import (
@@ -116,4 +117,10 @@ def _run(session: Session, run_id: int) -> db.RunRow:
 def _robot(row: db.RobotRow) -> RobotPublic:
     """The robot with its genome parsed: the text stored is the exact JSON the coordinator
     wrote, so this is that same document."""
-    return RobotPublic.model_validate({**asdict(row), "genome": json.loads(row.genome)})
+    learned = None
+    if row.learned_params is not None:
+        genome = robot.with_parameters(robot.loads(row.genome), list(row.learned_params))
+        learned = robot.to_dict(genome)
+    return RobotPublic.model_validate(
+        {**asdict(row), "genome": json.loads(row.genome), "learned_genome": learned}
+    )

@@ -229,10 +229,12 @@ function facts(p) {
 function renderBest(runId, robots) {
   const none = el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no robot evaluated yet"));
   $("best-body").replaceChildren(...(robots.length === 0 ? [none] : []), ...robots.map((r, i) => {
-    const text = `${JSON.stringify(r.genome, null, 2)}\n`;
-    const link = el("a", { href: `data:application/json;charset=utf-8,${encodeURIComponent(text)}`,
-      download: `run-${runId}-robot-${r.robot_id}.json`, "data-testid": "download-genome",
-      "data-robot-id": r.robot_id }, "download JSON");
+    const save = (genome, file, testid, label) => el("a", {
+      href: `data:application/json;charset=utf-8,${encodeURIComponent(`${JSON.stringify(genome, null, 2)}\n`)}`,
+      download: file, "data-testid": testid, "data-robot-id": r.robot_id }, label);
+    const link = el("span", {}, save(r.genome, `run-${runId}-robot-${r.robot_id}.json`,
+      "download-genome", "as born"), ...(r.learned_genome ? [" · ", save(r.learned_genome,
+      `run-${runId}-robot-${r.robot_id}-learned.json`, "download-learned", "learned")] : []));
     return el("tr", { "data-testid": "best-row" }, el("td", {}, String(i + 1)),
       el("td", { class: "num" }, String(r.robot_id)),
       el("td", { class: "num" }, `gen ${r.generation}`),

@@ -295,6 +295,16 @@ def test_a_finished_run_shows_its_curves_and_best_genomes(
         text = Path(download.path()).read_text(encoding="utf-8")
         assert json.loads(text) == best_robots[index]["genome"]
         robot.loads(text)  # a genome the CLI takes (`robofarm mjcf` it)
+    learned = page.get_by_test_id("download-learned")
+    expect(learned).to_have_count(len(best_robots))
+    with page.expect_download() as info:
+        learned.nth(0).click()
+    assert info.value.suggested_filename == (
+        f"run-{live.run_id}-robot-{best_robots[0]['robot_id']}-learned.json"
+    )
+    text = Path(info.value.path()).read_text(encoding="utf-8")
+    assert json.loads(text) == best_robots[0]["learned_genome"]
+    assert list(robot.parameters(robot.loads(text))) == best_robots[0]["learned_params"]
 
     shot = page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
     assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 10_000

@@ -20,6 +20,7 @@ from coordinator.errors import RunCancelled
 from coordinator.runner import Coordinator
 from tests.api.conftest import drive_all, launch
 from tests.conftest import TINY
+from worker import evaluate_genome, get_preset
 from worker.task import TaskRequest, TaskResult
 
 
@@ -117,6 +118,11 @@ def test_progress_curves_and_best_robots_of_a_finished_run_are_the_databases(
         assert robot.loads(json.dumps(answer["genome"])) == robot.loads(row.genome)
         assert answer["learned_params"] == list(row.learned_params or ())
         assert answer["status"] == "done" and answer["evaluations"] == config.learning_budget
+        # The learned genome is the robot as measured: it gives its fitness back, bit for bit.
+        learned = robot.loads(json.dumps(answer["learned_genome"]))
+        assert list(robot.parameters(learned)) == answer["learned_params"]
+        physics = get_preset(config.physics).with_duration(config.duration)
+        assert evaluate_genome(learned, physics).fitness == answer["fitness"]
     assert len(client.get(f"/runs/{run_id}/best").json()) == 10  # 12 robots, default 10
 
 
