@@ -31,6 +31,7 @@ COPY worker ./worker
 COPY coordinator ./coordinator
 COPY db ./db
 COPY api ./api
+COPY analysis ./analysis
 COPY robofarm ./robofarm
 RUN pip install --no-deps . && rm -rf /opt/robofarm/build \
     && python -c "from worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"

@@ -325,6 +325,21 @@ def cmd_runs(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_report(args: argparse.Namespace) -> int:
+    from analysis import format_run_ids, parse_run_ids, write_report
+
+    run_ids = None if args.runs is None else parse_run_ids(args.runs)
+    report = write_report(url=args.db, out=args.out, run_ids=run_ids, force=args.force)
+    line = (
+        f"wrote {report.out / 'summary.md'}, generations.csv and {len(report.files) - 2} "
+        f"figures: {report.runs} runs in {report.conditions} conditions"
+    )
+    if report.in_progress:
+        line += f" (still in progress: {format_run_ids(report.in_progress)})"
+    print(line)
+    return 0
+
+
 def _summary_text(summary: dict[str, object]) -> str:
     return (
         f"run {summary['run']} finished: generation {summary['generation']}, "
@@ -454,6 +469,19 @@ def build_parser() -> argparse.ArgumentParser:
     runs = sub.add_parser("runs", help="list the runs in the database")
     _add_db(runs)
     runs.set_defaults(func=cmd_runs)
+
+    report = sub.add_parser(
+        "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
+    )
+    report.add_argument("--runs", help="run ids like 1,2,5-9 (default: every run)")
+    report.add_argument("--out", default="report", help="directory to write (default report/)")
+    report.add_argument(
+        "--force",
+        action="store_true",
+        help="write into a non-empty --out (only the report's own files are replaced)",
+    )
+    _add_db(report)
+    report.set_defaults(func=cmd_report)
 
     node = sub.add_parser(
         "node",

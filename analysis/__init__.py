@@ -1,0 +1,106 @@
+"""Experiment tooling over a robofarm database: conditions, statistics, figures, reports.
+
+After a study (the paper's is 2 survivor selections x learning on/off x 12 seeds) the
+questions are always the same: which conditions were run, how their repetitions compare
+over generations and over function evaluations, and whether the differences at the end
+are significant. This package answers them from the database alone; ``robofarm report``
+writes the answers to a directory.
+
+Modules, one concept each: ``load`` (runs and their curves from the database, ``--runs``
+ids), ``conditions`` (grouping runs by the config keys that vary), ``stats`` (means,
+confidence intervals, interpolation onto evaluation counts), ``compare`` (Mann-Whitney U
+and Vargha-Delaney A12 at the end), ``svg`` (line charts), ``figures`` (the paper's four),
+``table`` (``generations.csv``), ``summary`` (``summary.md``), ``report`` (writing it all).
+"""
+
+from analysis.compare import (
+    AXES,
+    Axis,
+    Comparison,
+    a12,
+    common_end,
+    compare_conditions,
+    effect_magnitude,
+    mann_whitney,
+)
+from analysis.conditions import (
+    Condition,
+    config_order,
+    flatten_config,
+    format_value,
+    group_conditions,
+    shared_config,
+    varying_keys,
+)
+from analysis.figures import FIGURES, Figure
+from analysis.load import (
+    METRICS,
+    Dataset,
+    RunData,
+    format_run_ids,
+    load_dataset,
+    load_runs,
+    parse_run_ids,
+    run_data,
+)
+from analysis.report import DEFAULT_OUT, REPORT_FILES, WrittenReport, build_report, write_report
+from analysis.stats import (
+    CONFIDENCE,
+    Band,
+    Estimate,
+    evaluation_grid,
+    interpolate,
+    mean_ci,
+    over_evaluations,
+    over_generations,
+    value_at_evaluations,
+    value_at_generation,
+)
+from analysis.svg import Series, line_chart
+from analysis.table import generations_csv
+
+__all__ = [
+    "AXES",
+    "CONFIDENCE",
+    "DEFAULT_OUT",
+    "FIGURES",
+    "METRICS",
+    "REPORT_FILES",
+    "Axis",
+    "Band",
+    "Comparison",
+    "Condition",
+    "Dataset",
+    "Estimate",
+    "Figure",
+    "RunData",
+    "Series",
+    "WrittenReport",
+    "a12",
+    "build_report",
+    "common_end",
+    "compare_conditions",
+    "config_order",
+    "effect_magnitude",
+    "evaluation_grid",
+    "flatten_config",
+    "format_run_ids",
+    "format_value",
+    "generations_csv",
+    "group_conditions",
+    "interpolate",
+    "line_chart",
+    "load_dataset",
+    "load_runs",
+    "mann_whitney",
+    "mean_ci",
+    "over_evaluations",
+    "over_generations",
+    "parse_run_ids",
+    "run_data",
+    "shared_config",
+    "value_at_evaluations",
+    "value_at_generation",
+    "varying_keys",
+    "write_report",
+]

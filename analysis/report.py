@@ -1,0 +1,118 @@
+"""``robofarm report``: a directory a researcher can read, plot from and keep.
+
+Everything is computed in memory before the first file is written, so bad input or an
+unreadable database leaves the directory as it was. A directory that already holds
+anything is refused unless ``force`` is given; even then only the report's own files are
+written over, so nothing else a user keeps there is ever lost.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Final
+
+from sqlalchemy import URL
+
+from analysis.conditions import Condition, group_conditions
+from analysis.figures import FIGURES, render
+from analysis.load import Dataset, load_dataset
+from analysis.stats import evaluation_grid
+from analysis.summary import summary_markdown
+from analysis.table import generations_csv
+
+__all__ = [
+    "CSV_FILE",
+    "DEFAULT_OUT",
+    "REPORT_FILES",
+    "SUMMARY_FILE",
+    "WrittenReport",
+    "build_report",
+    "write_report",
+]
+
+DEFAULT_OUT: Final = "report"
+SUMMARY_FILE: Final = "summary.md"
+CSV_FILE: Final = "generations.csv"
+REPORT_FILES: Final = (SUMMARY_FILE, CSV_FILE, *(figure.filename for figure in FIGURES))
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class WrittenReport:
+    """Where the report went and what it covers, for the command's one-line answer."""
+
+    out: Path
+    files: tuple[Path, ...]
+    runs: int
+    conditions: int
+    in_progress: tuple[int, ...]
+
+
+def build_report(dataset: Dataset) -> tuple[tuple[Condition, ...], dict[str, str]]:
+    """The conditions and every file's text, by file name: a pure function of the
+    dataset, so the same database gives byte-identical files."""
+    conditions = group_conditions(dataset.runs)
+    grid = evaluation_grid(dataset.runs)
+    files = {
+        SUMMARY_FILE: summary_markdown(dataset, conditions),
+        CSV_FILE: generations_csv(conditions),
+    }
+    for figure in FIGURES:
+        files[figure.filename] = render(conditions, figure, grid=grid)
+    return conditions, files
+
+
+def _check_out(out: Path, *, force: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out: {out}: exists and is not a directory")
+    if out.is_dir() and not force and any(out.iterdir()):
+        raise ValueError(
+            f"--out: {out}: not empty (choose another directory, or --force to write the "
+            "report's files over; nothing else in it is touched)"
+        )
+
+
+def _write(path: Path, text: str) -> None:
+    """Whole file or nothing: a killed report never leaves a truncated figure behind."""
+    temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(temporary, "w", encoding="utf-8", newline="") as stream:
+            stream.write(text)
+        os.replace(temporary, path)
+    finally:
+        temporary.unlink(missing_ok=True)
+
+
+def write_report(
+    *,
+    url: str | URL | None,
+    out: Path | str = DEFAULT_OUT,
+    run_ids: Sequence[int] | None = None,
+    force: bool = False,
+) -> WrittenReport:
+    """Read the runs (all, or ``run_ids``) from the database at ``url`` and write the
+    report into ``out``. Bad input raises ``ValueError`` naming ``--db``, ``--runs`` or
+    ``--out``, before anything is written."""
+    target = Path(out)
+    _check_out(target, force=force)
+    dataset = load_dataset(url, run_ids=run_ids)
+    conditions, files = build_report(dataset)
+    _check_out(target, force=force)  # again: the directory may have filled meanwhile
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"--out: {target}: cannot create ({error.strerror})") from None
+    written = []
+    for name, text in files.items():
+        path = target / name
+        _write(path, text)
+        written.append(path)
+    return WrittenReport(
+        out=target,
+        files=tuple(written),
+        runs=len(dataset.runs),
+        conditions=len(conditions),
+        in_progress=tuple(run.id for run in dataset.runs if run.in_progress),
+    )

@@ -1,0 +1,232 @@
+"""``summary.md``: what a researcher reads first, in the paper's terms.
+
+It states what was compared and how before any number (which runs, what the conditions
+differ in, where "the end" is, that p-values are uncorrected), so the file stands on its
+own in a lab notebook or a pull request, with the figures embedded beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Sequence
+from typing import Final
+
+import numpy as np
+
+from analysis.compare import AXES, Axis, Comparison, compare_conditions
+from analysis.conditions import Condition, format_value, shared_config
+from analysis.figures import FIGURES
+from analysis.load import Dataset, RunData, format_run_ids
+from analysis.stats import Estimate, mean_ci
+
+__all__ = ["METRIC_NAMES", "summary_markdown"]
+
+METRIC_NAMES: Final = {
+    "best_so_far": "best fitness so far",
+    "best": "best fitness of the population",
+    "mean": "mean fitness of the population",
+    "diversity": "diversity",
+}
+_COMPARED: Final = ("best_so_far", "diversity")
+
+
+def _cell(text: str) -> str:
+    return text.replace("|", "\\|")
+
+
+def _g(value: float, digits: int = 4) -> str:
+    return "n/a" if not math.isfinite(value) else f"{value:.{digits}g}"
+
+
+def _estimate(estimate: Estimate | None) -> str:
+    if estimate is None:
+        return "n/a"
+    if estimate.n == 1:
+        return f"{_g(estimate.mean)} (1 run)"
+    return f"{_g(estimate.mean)} ± {_g(estimate.half_width, 2)}"
+
+
+def _final(runs: Sequence[RunData], metric: str) -> Estimate | None:
+    """The mean over runs of each run's last recorded value."""
+    values = []
+    for run in runs:
+        finite = run.metric(metric)[np.isfinite(run.metric(metric))]
+        if finite.size:
+            values.append(float(finite[-1]))
+    return mean_ci(values) if values else None
+
+
+def _span(values: Sequence[int]) -> str:
+    low, high = min(values), max(values)
+    return f"{low:,}" if low == high else f"{low:,}–{high:,}"
+
+
+def _statuses(runs: Sequence[RunData]) -> str:
+    counts = Counter(run.status for run in runs)
+    return ", ".join(f"{counts[s]} {s}" for s in sorted(counts))
+
+
+def _ids(ids: Sequence[int]) -> str:
+    return format_run_ids(ids).replace(",", ", ")
+
+
+def _at(axis: Axis, at: float) -> str:
+    return f"generation {int(at):,}" if axis == "generation" else f"{round(at):,} evaluations"
+
+
+def _header(dataset: Dataset, conditions: Sequence[Condition]) -> list[str]:
+    runs = dataset.runs
+    keys = conditions[0].keys
+    lines = ["# robofarm report", ""]
+    lines.append(
+        f"{len(runs)} runs ({_ids([r.id for r in runs])}) from `{dataset.source}`, "
+        f"in {len(conditions)} condition{'s' if len(conditions) != 1 else ''}."
+    )
+    if keys:
+        lines.append(
+            "The conditions are the config keys that differ between the runs, seed aside: "
+            + ", ".join(f"`{k}`" for k in keys)
+            + "."
+        )
+    else:
+        lines.append("The runs differ only in their seeds: one condition.")
+    shared = shared_config(runs)
+    if shared:
+        lines.append(
+            "Every run shares "
+            + ", ".join(f"`{k}={format_value(v)}`" for k, v in shared.items())
+            + "."
+        )
+    lines.append("")
+    in_progress = [r for r in runs if r.in_progress]
+    if in_progress:
+        lines.append(
+            f"**Still in progress:** {_ids([r.id for r in in_progress])} "
+            f"({_statuses(in_progress)}), included with the generations completed so far: "
+            "comparisons stop where every compared run has got to, and the later points of "
+            "the curves average fewer runs. Run the report again once every run has ended."
+        )
+        lines.append("")
+    ended = [r for r in runs if r.status in ("failed", "cancelled")]
+    if ended:
+        lines.append(
+            f"**Ended early:** {_ids([r.id for r in ended])} ({_statuses(ended)}), "
+            "included with the generations they completed."
+        )
+        lines.append("")
+    if dataset.without_generations:
+        one = len(dataset.without_generations) == 1
+        lines.append(
+            f"{'Run' if one else 'Runs'} {_ids(list(dataset.without_generations))} "
+            f"{'has' if one else 'have'} no completed generation yet and "
+            f"{'is' if one else 'are'} left out."
+        )
+        lines.append("")
+    return lines
+
+
+def _conditions_table(conditions: Sequence[Condition]) -> list[str]:
+    lines = [
+        "## Conditions",
+        "",
+        "At the end = each run's last completed generation; ± is the half-width of the "
+        "95 % Student-t confidence interval of the mean over runs.",
+        "",
+        "| condition | runs | status | last generation | evaluations "
+        "| best fitness so far at the end (m) | diversity at the end |",
+        "| --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in conditions:
+        runs = c.runs
+        lines.append(
+            f"| {_cell(c.label)} | {len(runs)} ({_ids(list(c.run_ids))}) | {_statuses(runs)} "
+            f"| {_span([r.last_generation for r in runs])} "
+            f"| {_span([int(r.evaluations[-1]) for r in runs])} "
+            f"| {_estimate(_final(runs, 'best_so_far'))} "
+            f"| {_estimate(_final(runs, 'diversity'))} |"
+        )
+    lines.append("")
+    return lines
+
+
+def _comparison_rows(comparisons: Sequence[Comparison]) -> list[str]:
+    lines = [
+        "| first | second | at | runs | mean first | mean second | U | p | A12 | effect |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for c in comparisons:
+        lines.append(
+            f"| {_cell(c.first)} | {_cell(c.second)} | {_at(c.axis, c.at)} "
+            f"| {len(c.first_values)} vs {len(c.second_values)} "
+            f"| {_g(mean_ci(c.first_values).mean)} | {_g(mean_ci(c.second_values).mean)} "
+            f"| {_g(c.u)} | {_g(c.p, 3)} | {c.a12:.3f} | {c.magnitude} |"
+        )
+    return lines
+
+
+def _comparisons(conditions: Sequence[Condition]) -> list[str]:
+    lines = ["## Comparisons", ""]
+    if len(conditions) < 2:
+        lines += ["One condition only: nothing to compare.", ""]
+        return lines
+    lines += [
+        "Two-sided Mann-Whitney U tests between every pair of conditions, as in the paper, "
+        "each at the last generation (or the largest evaluation count) that every run of "
+        "both conditions reached. U is scipy's statistic for the first condition. A12 "
+        "(Vargha-Delaney) is the probability that a run of the first condition ends higher "
+        "than a run of the second: 0.5 is no difference; the effect is negligible below "
+        "0.56 (above 0.44), small from 0.56, medium from 0.64, large from 0.71. p-values "
+        "are not corrected for multiple comparisons.",
+        "",
+    ]
+    for metric in _COMPARED:
+        for axis in AXES:
+            where = (
+                "the last generation both reach"
+                if axis == "generation"
+                else "the largest evaluation count both reach"
+            )
+            lines += [f"### {METRIC_NAMES[metric].capitalize()} at {where}", ""]
+            found = compare_conditions(conditions, metric=metric, axis=axis)
+            if found:
+                lines += _comparison_rows(found)
+            else:
+                lines.append("No pair of conditions has values at a common point yet.")
+            lines.append("")
+    return lines
+
+
+def _figures() -> list[str]:
+    lines = ["## Figures", ""]
+    for figure in FIGURES:
+        lines += [f"![{figure.title}]({figure.filename})", ""]
+    return lines
+
+
+def _data(conditions: Sequence[Condition]) -> list[str]:
+    keys = ", ".join(conditions[0].keys)
+    with_keys = f" ({keys})" if keys else ""
+    return [
+        "## Data",
+        "",
+        "`generations.csv`: one row per run and generation: run id, name, seed, status, "
+        f"condition and its keys{with_keys}, then the generation's evaluations so far, best, "
+        "mean and standard deviation of the population's fitness, best fitness so far and "
+        "diversity (empty until computed), full precision.",
+        "",
+    ]
+
+
+def summary_markdown(dataset: Dataset, conditions: Sequence[Condition]) -> str:
+    """The Markdown text of ``summary.md``."""
+    if not conditions:
+        raise ValueError("conditions: need at least one condition")
+    lines = [
+        *_header(dataset, conditions),
+        *_conditions_table(conditions),
+        *_comparisons(conditions),
+        *_figures(),
+        *_data(conditions),
+    ]
+    return "\n".join(lines).rstrip("\n") + "\n"
