@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import os
 import subprocess
+import threading
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.pool import NullPool
+
+from coordinator.dispatch import LocalDispatcher
+from worker.task import TaskRequest, TaskResult
 
 POSTGRES_ADMIN = os.environ.get(
     "ROBOFARM_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -105,3 +109,27 @@ def dump_run_at(url: str, run_id: int) -> dict[str, Any]:
             return db.dump_run(session, run_id)
     finally:
         engine.dispose()
+
+
+class Crash(Exception):
+    """Stands in for a coordinator dying after some results are recorded."""
+
+
+class CrashingDispatcher:
+    """Evaluates for real and raises ``Crash`` once ``after`` results have been handed out."""
+
+    def __init__(self, after: int) -> None:
+        self.left = after
+        self._local = LocalDispatcher()
+
+    def run(
+        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+    ) -> Iterator[TaskResult]:
+        for result in self._local.run(requests):
+            if self.left == 0:
+                raise Crash
+            self.left -= 1
+            yield result
+
+    def close(self) -> None:
+        return None

@@ -8,8 +8,7 @@
 from __future__ import annotations
 
 import shutil
-import threading
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -19,11 +18,9 @@ import pytest
 import db
 from analysis import RunData
 from coordinator.config import build_config
-from coordinator.dispatch import LocalDispatcher
 from coordinator.runner import Coordinator
 from robofarm.runs import serve_runs
-from tests.conftest import TINY
-from worker.task import TaskRequest, TaskResult
+from tests.conftest import TINY, Crash, CrashingDispatcher
 
 CONDITIONS: tuple[dict[str, Any], ...] = (
     {"survivor_selection": "elitist", "learning_budget": 1},
@@ -66,28 +63,6 @@ def build_study(url: str) -> None:
         )
     finally:
         engine.dispose()
-
-
-class Crash(Exception):
-    """Stands in for a coordinator dying mid-run."""
-
-
-class CrashingDispatcher:
-    def __init__(self, after: int) -> None:
-        self.left = after
-        self._local = LocalDispatcher()
-
-    def run(
-        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
-    ) -> Iterator[TaskResult]:
-        for result in self._local.run(requests):
-            if self.left == 0:
-                raise Crash
-            self.left -= 1
-            yield result
-
-    def close(self) -> None:
-        return None
 
 
 @pytest.fixture(scope="session")

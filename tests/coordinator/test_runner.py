@@ -13,7 +13,7 @@ from coordinator.config import build_config
 from coordinator.dispatch import LocalDispatcher
 from coordinator.errors import RunCancelled
 from coordinator.runner import Coordinator, LeaseError
-from tests.conftest import TINY
+from tests.conftest import TINY, Crash, CrashingDispatcher
 from worker.task import TaskRequest, TaskResult
 
 
@@ -30,28 +30,6 @@ class ShuffledDispatcher:
         order = list(requests)
         self._random.shuffle(order)
         yield from self._local.run(order)
-
-    def close(self) -> None:
-        return None
-
-
-class Crash(Exception):
-    """Stands in for the coordinator dying after some results are recorded."""
-
-
-class CrashingDispatcher:
-    def __init__(self, after: int) -> None:
-        self.left = after
-        self._local = LocalDispatcher()
-
-    def run(
-        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
-    ) -> Iterator[TaskResult]:
-        for result in self._local.run(requests):
-            if self.left == 0:
-                raise Crash
-            self.left -= 1
-            yield result
 
     def close(self) -> None:
         return None
