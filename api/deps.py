@@ -18,6 +18,10 @@ MAX_ID = 2**31 - 1
 """Run ids are 32-bit integer columns: a larger id is a bad request, not a server error."""
 
 RunId = Annotated[int, Path(gt=0, le=MAX_ID, description="the run's id")]
+RobotId = Annotated[
+    int, Path(ge=0, le=MAX_ID, description="the robot's id within its run (0: the first)")
+]
+"""Robot ids start at 0 in every run (the coordinator assigns them in birth order)."""
 
 
 def get_sessions(request: Request) -> db.SessionFactory:

@@ -3,19 +3,24 @@
 ``db.run_progress`` counts robots; the figures a client shows next to it (live
 evaluations, best so far including robots just back, the latest diversity) are derived
 here the way ``coordinator.runner`` computes its ``Progress``, so ``robofarm run``'s bar
-and ``GET /runs/{id}`` agree.
+and ``GET /runs/{id}`` agree. A robot's response bodies are built here too, from its row:
+its genome parsed, the learned genome, lineage, learning curve and MJCF.
 """
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import db
-from api.schemas import RunProgress
+import robot
+from api.schemas import Ancestor, RobotDetail, RobotPublic, RunProgress, SamplePublic
 from coordinator.config import RunConfig
+from worker.model import mjcf
+from worker.presets import get_preset
 
 
 class RunEndedError(ValueError):
@@ -72,6 +77,57 @@ def cancel(session: Session, run_id: int) -> None:
         raise db.NotFoundError(f"run {run_id}: no such run") from None
     if ended is not None:
         raise RunEndedError(f"run {run_id}: is already {ended}")
+
+
+def robot_public(row: db.RobotRow) -> RobotPublic:
+    """The robot with its genome parsed: the text stored is the exact JSON the coordinator
+    wrote, so this is that same document."""
+    learned = None
+    if row.learned_params is not None:
+        genome = robot.with_parameters(robot.loads(row.genome), list(row.learned_params))
+        learned = robot.to_dict(genome)
+    return RobotPublic.model_validate(
+        {**asdict(row), "genome": json.loads(row.genome), "learned_genome": learned}
+    )
+
+
+def robot_detail(session: Session, row: db.RobotRow) -> RobotDetail:
+    """``robot_public`` with the robot's lineage and the generations it survived."""
+    lineage = db.robot_lineage(session, row.run_id, row.robot_id)
+    return RobotDetail.model_validate(
+        {
+            **robot_public(row).model_dump(),
+            "lineage": [Ancestor.model_validate(a, from_attributes=True) for a in lineage],
+            "survived": db.survived_generations(session, row.run_id, row.robot_id),
+        }
+    )
+
+
+def learning_curve(session: Session, row: db.RobotRow) -> list[SamplePublic]:
+    """The robot's samples in order with the running best, the curve a learner is judged
+    by: the robot's fitness is its best sample, so the last ``best_so_far`` is it."""
+    curve: list[SamplePublic] = []
+    best = float("-inf")
+    for sample in db.robot_samples(session, row.run_id, row.robot_id):
+        best = max(best, sample.fitness)
+        curve.append(
+            SamplePublic(
+                idx=sample.idx, params=list(sample.params), fitness=sample.fitness, best_so_far=best
+            )
+        )
+    return curve
+
+
+def robot_mjcf(run: db.RunRow, row: db.RobotRow) -> str:
+    """The robot standing at its start on the terrain, under the run's physics preset (its
+    integrator and timestep), as MJCF for MuJoCo's viewer: ``robofarm mjcf`` of its genome.
+
+    The file holds the body only: the sine controller is applied by robofarm's simulation
+    loop, not stored in the model, so the learned genome gives the very same file (the
+    controller parameters change no geometry) and there is one MJCF per robot.
+    """
+    config = RunConfig.model_validate(run.config)
+    return mjcf(robot.develop(robot.loads(row.genome)), get_preset(config.physics))
 
 
 def _latest_diversity(session: Session, run_id: int) -> tuple[int, float] | None:

@@ -110,6 +110,9 @@ class GenerationPublic(BaseModel):
     created_at: datetime
 
 
+RobotStatus = Literal["pending", "done", "failed"]
+
+
 class RobotPublic(BaseModel):
     """An evaluated robot with its genome (``robofarm.genome/1``: save it as a file and
     ``robofarm mjcf`` or ``robofarm evaluate`` it)."""
@@ -117,7 +120,7 @@ class RobotPublic(BaseModel):
     robot_id: int
     parent_id: int | None
     generation: int = Field(description="the generation it was born in")
-    status: Literal["pending", "done", "failed"]
+    status: RobotStatus
     fitness: float | None
     learned_params: list[float] | None
     evaluations: int | None
@@ -128,3 +131,49 @@ class RobotPublic(BaseModel):
         "robot its fitness was measured as (`robofarm evaluate` it under the run's physics "
         "and duration to get the fitness back); null before it is evaluated"
     )
+
+
+class Ancestor(BaseModel):
+    """One robot of a lineage: enough to plot fitness against generation of birth."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    robot_id: int
+    generation: int = Field(description="the generation it was born in")
+    fitness: float | None = Field(description="0 for a robot whose evaluation failed")
+
+
+class RobotDetail(RobotPublic):
+    """One robot: everything ``/best`` gives, plus where it came from and how long it
+    lasted, the questions asked of a robot once it is found."""
+
+    lineage: list[Ancestor] = Field(
+        description="its ancestors, nearest first: the parent, the grandparent, ... back to "
+        "a robot of the initial population (generation 0); empty for one of those"
+    )
+    survived: list[int] = Field(
+        description="the generations whose population (after survivor selection) held it, "
+        "in order; empty for a robot that never survived selection"
+    )
+
+
+class RobotListed(BaseModel):
+    """A robot in a listing: no genome, so a page of a thousand stays small."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    robot_id: int
+    parent_id: int | None = Field(description="the parent's robot_id; null in generation 0")
+    generation: int = Field(description="the generation it was born in")
+    status: RobotStatus
+    fitness: float | None
+    evaluations: int | None = Field(description="function evaluations it used; null if pending")
+
+
+class SamplePublic(BaseModel):
+    """One learning sample of a robot: the controller tried and how far it went."""
+
+    idx: int = Field(description="position in the learning loop; 0 is the genome's own")
+    params: list[float] = Field(description="the controller parameters tried")
+    fitness: float
+    best_so_far: float = Field(description="the best fitness over samples 0..idx")

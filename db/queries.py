@@ -68,6 +68,7 @@ from db.rows import (
     NewRobot,
     RobotResult,
     RobotRow,
+    RobotSummary,
     RunRow,
     SampleRow,
 )
@@ -86,6 +87,7 @@ __all__ = [
     "generations_missing_diversity",
     "get_robot",
     "get_run",
+    "list_robots",
     "list_runs",
     "pending_robots",
     "population",
@@ -93,11 +95,13 @@ __all__ = [
     "record_results",
     "release_lease",
     "renew_lease",
+    "robot_lineage",
     "robot_samples",
     "robots_of_generation",
     "run_progress",
     "set_diversity",
     "set_run_status",
+    "survived_generations",
     "write_generation",
 ]
 
@@ -141,6 +145,14 @@ _ROBOT_COLUMNS: Final = (
     Robot.node,
     Robot.created_at,
     Robot.finished_at,
+)
+_SUMMARY_COLUMNS: Final = (
+    Robot.robot_id,
+    Robot.parent_id,
+    Robot.generation,
+    Robot.status,
+    Robot.fitness,
+    Robot.evaluations,
 )
 _STATS_COLUMNS: Final = (
     GenerationStat.run_id,
@@ -281,6 +293,10 @@ def _robot_row(row: AnyRow) -> RobotRow:
     params = values["learned_params"]
     values["learned_params"] = None if params is None else tuple(float(p) for p in params)
     return RobotRow(**values)
+
+
+def _summary_row(row: AnyRow) -> RobotSummary:
+    return RobotSummary(**row._mapping)
 
 
 def _stats_row(row: AnyRow) -> GenerationStatsRow:
@@ -710,6 +726,71 @@ def robot_samples(session: Session, run_id: int, robot_id: int) -> list[SampleRo
         SampleRow(idx=idx, params=tuple(float(p) for p in params), fitness=fitness)
         for idx, params, fitness in session.execute(stmt)
     ]
+
+
+def list_robots(
+    session: Session,
+    run_id: int,
+    *,
+    generation: int | None = None,
+    limit: int = 100,
+    offset: int = 0,
+) -> list[RobotSummary]:
+    """A page of the run's robots (those born in ``generation`` if given), by robot_id,
+    without genomes. Ordered by the primary key, so consecutive pages never skip or repeat
+    a robot, even while a coordinator adds the next generation's."""
+    count = _int("limit", limit, minimum=1)
+    skip = _int("offset", offset, minimum=0)
+    stmt = select(*_SUMMARY_COLUMNS).where(Robot.run_id == run_id)
+    if generation is not None:
+        stmt = stmt.where(Robot.generation == _int("generation", generation, minimum=0, bits=32))
+    stmt = stmt.order_by(Robot.robot_id).limit(count).offset(skip)
+    return [_summary_row(row) for row in session.execute(stmt)]
+
+
+def robot_lineage(session: Session, run_id: int, robot_id: int) -> list[RobotSummary]:
+    """The robot's ancestors, its parent first, back to a robot of the initial population.
+
+    One primary-key lookup per ancestor instead of a recursive CTE, so it is the same code
+    on SQLite and PostgreSQL and each step is an index hit. Every parent is born in an
+    earlier generation than its child, so the walk takes at most the robot's generation
+    many steps; ``parent_id`` is not a foreign key, so the walk stops early (with what it
+    found) at a parent that is missing or not older than its child rather than loop on
+    damaged rows. Raises ``NotFoundError`` if the robot is not in the run.
+    """
+    stmt = select(*_SUMMARY_COLUMNS).where(Robot.run_id == run_id, Robot.robot_id == robot_id)
+    row = session.execute(stmt).one_or_none()
+    if row is None:
+        raise NotFoundError(f"robot_id: no robot {robot_id} in run {run_id}")
+    child = _summary_row(row)
+    lineage: list[RobotSummary] = []
+    for _ in range(max(child.generation, 0)):
+        if child.parent_id is None:
+            break
+        stmt = select(*_SUMMARY_COLUMNS).where(
+            Robot.run_id == run_id, Robot.robot_id == child.parent_id
+        )
+        found = session.execute(stmt).one_or_none()
+        if found is None:
+            break
+        parent = _summary_row(found)
+        if parent.generation >= child.generation:
+            break
+        lineage.append(parent)
+        child = parent
+    return lineage
+
+
+def survived_generations(session: Session, run_id: int, robot_id: int) -> list[int]:
+    """The generations whose population (after survivor selection) held the robot, in
+    order: its own birth generation only if it survived that selection, and with elitist
+    selection possibly many more (``ix_population_run_id_robot_id`` serves it)."""
+    stmt = (
+        select(PopulationMember.generation)
+        .where(PopulationMember.run_id == run_id, PopulationMember.robot_id == robot_id)
+        .order_by(PopulationMember.generation)
+    )
+    return [int(generation) for generation in session.execute(stmt).scalars()]
 
 
 # --------------------------------------------------------------------------- generations

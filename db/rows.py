@@ -18,6 +18,7 @@ __all__ = [
     "NewRobot",
     "RobotResult",
     "RobotRow",
+    "RobotSummary",
     "RunRow",
     "SampleRow",
 ]
@@ -62,6 +63,19 @@ class RobotRow:
     node: str | None
     created_at: datetime
     finished_at: datetime | None
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSummary:
+    """A robot without its genome, parameters and timings: what a listing of many robots
+    or a lineage needs, small enough to fetch by the thousand."""
+
+    robot_id: int
+    parent_id: int | None
+    generation: int
+    status: str
+    fitness: float | None
+    evaluations: int | None
 
 
 @dataclass(frozen=True, slots=True)

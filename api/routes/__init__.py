@@ -2,11 +2,12 @@
 
 from fastapi import APIRouter
 
-from api.routes import health, page, runs
+from api.routes import health, page, robots, runs
 
 api_router = APIRouter()
 api_router.include_router(health.router)
 api_router.include_router(runs.router)
+api_router.include_router(robots.router)
 api_router.include_router(page.router)
 
 __all__ = ["api_router"]

@@ -19,8 +19,13 @@ router = APIRouter(tags=["dashboard"], include_in_schema=False)
 ASSETS = {
     "dashboard.css": "text/css; charset=utf-8",
     "dashboard.js": "text/javascript; charset=utf-8",
+    "robot.js": "text/javascript; charset=utf-8",
+    "charts.js": "text/javascript; charset=utf-8",
+    "util.js": "text/javascript; charset=utf-8",
 }
-"""The files under ``/static/``: only these names are served, so no path reaches outside."""
+"""The files under ``/static/``: only these names are served, so no path reaches outside.
+``dashboard.js`` is the page's module; it imports the other scripts (relative imports,
+which the CSP's ``script-src 'self'`` allows)."""
 
 POLICY = (
     "default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "

@@ -7,17 +7,14 @@ claims and drives it.
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
-from sqlalchemy.orm import Session
 
 import db
-import robot
 from api import queries
 from api.deps import RunId, SessionDep
+from api.routes.lookup import NO_RUN, run_or_404
 from api.schemas import (
     GenerationPublic,
     RobotPublic,
@@ -31,8 +28,6 @@ from api.validation import run_config
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 
-_NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"description": "no run with this id"}}
-
 
 @router.post("", status_code=status.HTTP_201_CREATED)
 def launch_run(body: RunCreate, session: SessionDep) -> RunDetail:
@@ -43,7 +38,7 @@ def launch_run(body: RunCreate, session: SessionDep) -> RunDetail:
         session, config=config.model_dump(mode="json"), seed=config.seed, name=body.name
     )
     session.commit()
-    return RunDetail.model_validate(_run(session, run_id), from_attributes=True)
+    return RunDetail.model_validate(run_or_404(session, run_id), from_attributes=True)
 
 
 @router.get("")
@@ -58,38 +53,38 @@ def list_runs(
     ]
 
 
-@router.get("/{run_id}", responses=_NOT_FOUND)
+@router.get("/{run_id}", responses=NO_RUN)
 def run_progress(run_id: RunId, session: SessionDep) -> RunProgress:
     """The run's progress: generations and function evaluations done and to go, best so
     far, the latest diversity, and the current generation's robots back."""
-    return queries.progress(session, _run(session, run_id))
+    return queries.progress(session, run_or_404(session, run_id))
 
 
-@router.get("/{run_id}/generations", responses=_NOT_FOUND)
+@router.get("/{run_id}/generations", responses=NO_RUN)
 def generations(run_id: RunId, session: SessionDep) -> list[GenerationPublic]:
     """Statistics of every completed generation, in order: the curves of performance over
     generations and over function evaluations, and of diversity."""
-    run = _run(session, run_id)
+    run = run_or_404(session, run_id)
     return [
         GenerationPublic.model_validate(stats, from_attributes=True)
         for stats in db.generation_stats(session, run.id)
     ]
 
 
-@router.get("/{run_id}/best", responses=_NOT_FOUND)
+@router.get("/{run_id}/best", responses=NO_RUN)
 def best_robots(
     run_id: RunId,
     session: SessionDep,
     limit: Annotated[int, Query(ge=1, le=1000, description="how many robots")] = 10,
 ) -> list[RobotPublic]:
     """The run's best evaluated robots, best first, each with its genome."""
-    run = _run(session, run_id)
-    return [_robot(row) for row in db.best_robots(session, run.id, limit=limit)]
+    run = run_or_404(session, run_id)
+    return [queries.robot_public(row) for row in db.best_robots(session, run.id, limit=limit)]
 
 
 @router.post(
     "/{run_id}/cancel",
-    responses={**_NOT_FOUND, 409: {"description": "the run already ended"}},
+    responses={**NO_RUN, 409: {"description": "the run already ended"}},
 )
 def cancel_run(run_id: RunId, session: SessionDep) -> RunPublic:
     """Cancel a queued or running run, as ``robofarm cancel`` does: its coordinator stops
@@ -102,25 +97,4 @@ def cancel_run(run_id: RunId, session: SessionDep) -> RunPublic:
     except queries.RunEndedError as error:
         raise HTTPException(status.HTTP_409_CONFLICT, detail=str(error)) from None
     session.commit()
-    return RunPublic.model_validate(_run(session, run_id), from_attributes=True)
-
-
-def _run(session: Session, run_id: int) -> db.RunRow:
-    """The run, or 404 naming it. Looked up in the route, not in a dependency, so that a
-    bad query parameter is a 422 whether or not the run exists."""
-    run = db.get_run(session, run_id)
-    if run is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, detail=f"run {run_id}: no such run")
-    return run
-
-
-def _robot(row: db.RobotRow) -> RobotPublic:
-    """The robot with its genome parsed: the text stored is the exact JSON the coordinator
-    wrote, so this is that same document."""
-    learned = None
-    if row.learned_params is not None:
-        genome = robot.with_parameters(robot.loads(row.genome), list(row.learned_params))
-        learned = robot.to_dict(genome)
-    return RobotPublic.model_validate(
-        {**asdict(row), "genome": json.loads(row.genome), "learned_genome": learned}
-    )
+    return RunPublic.model_validate(run_or_404(session, run_id), from_attributes=True)

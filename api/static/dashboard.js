@@ -1,14 +1,16 @@
 // robofarm dashboard. It reads only the JSON API of the server that served it (relative
 // URLs, so it works behind a path prefix too) and draws its charts as inline SVG, so that
-// it needs no build step and nothing from the internet.
+// it needs no build step and nothing from the internet. The page's modules: this one
+// (runs, the selected run, refreshing, launching), robot.js (the robot panel), charts.js
+// (SVG line charts) and util.js (the API call, element builders, formats).
 
-const $ = (id) => document.getElementById(id);
+import { lineChart } from "./charts.js";
+import { hideRobot, onRobotChange, showRobot, shownRobot } from "./robot.js";
+import { $, api, ApiError, el, int, jsonDownload, metres } from "./util.js";
+
 const ENDED = new Set(["finished", "failed", "cancelled"]);
 const ACTIVE = new Set(["queued", "running"]);
 const BEST_LIMIT = 5;
-// The charts' <svg> elements are in the HTML, so the SVG namespace is read off one of them
-// instead of being spelled out as a URL in this file.
-const SVG_NS = $("chart-diversity").namespaceURI;
 const state = { selected: null, progress: new Map(), detailKey: null, refreshes: 0, timer: 0 };
 
 /** Seconds between refreshes: ?refresh=SECONDS, 0 for none; 5 if absent or unreadable. */
@@ -19,138 +21,7 @@ function refreshSeconds() {
   return value === 0 ? 0 : Math.max(value, 0.5);
 }
 
-class ApiError extends Error {
-  constructor(status, body) {
-    super(typeof body?.detail === "string" ? body.detail : `HTTP ${status}`);
-    this.status = status;
-    this.body = body;
-  }
-}
-
-async function api(path, options = {}) {
-  const headers = { accept: "application/json" };
-  if (options.body !== undefined) headers["content-type"] = "application/json";
-  const response = await fetch(path, { ...options, headers });
-  const body = await response.json().catch(() => null);
-  if (!response.ok) throw new ApiError(response.status, body);
-  return body;
-}
-
-/** An element whose children are nodes or plain text: data never becomes markup. */
-function el(tag, attrs = {}, ...children) {
-  const node = document.createElement(tag);
-  for (const [key, value] of Object.entries(attrs)) {
-    if (value !== null && value !== undefined) node.setAttribute(key, String(value));
-  }
-  node.append(...children);
-  return node;
-}
-
-function svg(tag, attrs = {}, ...children) {
-  const node = document.createElementNS(SVG_NS, tag);
-  for (const [key, value] of Object.entries(attrs)) node.setAttribute(key, String(value));
-  node.append(...children);
-  return node;
-}
-
-const int = (n) => Number(n).toLocaleString("en-US");
-const metres = (v) => (v === null || v === undefined ? "–" : v.toFixed(3));
-const short = (v) => {
-  const a = Math.abs(v);
-  if (a >= 1e6) return `${+(v / 1e6).toPrecision(3)}M`;
-  if (a >= 1e4) return `${+(v / 1e3).toPrecision(3)}k`;
-  return String(+v.toPrecision(4));
-};
-
 // ---- charts ---------------------------------------------------------------------------
-
-const W = 440, H = 250, M = { left: 52, right: 12, top: 30, bottom: 40 };
-
-/** Round tick values covering [lo, hi], about `count` of them (1, 2 or 5 times 10^k). */
-function ticks(lo, hi, count, integer) {
-  const raw = (hi - lo) / count;
-  const mag = 10 ** Math.floor(Math.log10(raw));
-  let step = [1, 2, 5, 10].map((f) => f * mag).find((s) => (hi - lo) / s <= count);
-  if (integer) step = Math.max(1, Math.round(step));
-  const out = [];
-  for (let v = Math.ceil(lo / step - 1e-9) * step; v <= hi + step * 1e-9; v += step) {
-    out.push(+v.toPrecision(12));
-  }
-  return out;
-}
-
-/** [lo, hi] of `values`, widened by `pad` of the span; one value gets ±10 % (or ±1). */
-function domain(values, pad) {
-  const lo = Math.min(...values), hi = Math.max(...values);
-  if (hi - lo < 1e-12) {
-    const wide = Math.abs(hi) * 0.1 || 1;
-    return [lo - wide, hi + wide];
-  }
-  return [lo - (hi - lo) * pad, hi + (hi - lo) * pad];
-}
-
-/** A line chart: `series` are {key, label, points: [[x, y]]}, `band` [[x, lo, hi]]. */
-function lineChart(node, { xLabel, yLabel, series, band = [], integerX = false, unit = "" }) {
-  node.setAttribute("viewBox", `0 0 ${W} ${H}`);
-  node.replaceChildren();
-  const all = series.flatMap((s) => s.points);
-  if (all.length === 0) {
-    node.append(svg("text", { x: W / 2, y: H / 2, "text-anchor": "middle" },
-      "no completed generation yet"));
-    return;
-  }
-  const xs = all.map((p) => p[0]);
-  const x0 = Math.min(...xs), x1 = Math.max(x0 + 1, ...xs); // one generation: [g, g + 1]
-  const [y0, y1] = domain([...all.map((p) => p[1]), ...band.flatMap((b) => [b[1], b[2]])], 0.05);
-  const sx = (x) => M.left + ((x - x0) / (x1 - x0)) * (W - M.left - M.right);
-  const sy = (y) => H - M.bottom - ((y - y0) / (y1 - y0)) * (H - M.top - M.bottom);
-  const xt = ticks(x0, x1, 6, integerX).filter((t) => t >= x0 && t <= x1);
-  const yt = ticks(y0, y1, 5, false).filter((t) => t >= y0 && t <= y1);
-  for (const t of yt) {
-    node.append(
-      svg("line", { class: "grid", x1: M.left, x2: W - M.right, y1: sy(t), y2: sy(t) }),
-      svg("text", { x: M.left - 6, y: sy(t) + 4, "text-anchor": "end", "data-tick": "y" },
-        short(t)));
-  }
-  for (const t of xt) {
-    node.append(svg("text", { x: sx(t), y: H - M.bottom + 15, "text-anchor": "middle",
-      "data-tick": "x" }, short(t)));
-  }
-  node.append(
-    svg("line", { class: "axis", x1: M.left, x2: W - M.right, y1: H - M.bottom, y2: H - M.bottom }),
-    svg("line", { class: "axis", x1: M.left, x2: M.left, y1: M.top, y2: H - M.bottom }),
-    svg("text", { class: "label", x: (M.left + W - M.right) / 2, y: H - 6,
-      "text-anchor": "middle", "data-testid": "x-label" }, xLabel),
-    svg("text", { class: "label", x: 12, y: (M.top + H - M.bottom) / 2, "text-anchor": "middle",
-      transform: `rotate(-90 12 ${(M.top + H - M.bottom) / 2})`, "data-testid": "y-label" },
-      yLabel));
-  if (band.length > 0) {
-    const upper = band.map((b) => `${sx(b[0])},${sy(b[2])}`);
-    const lower = band.map((b) => `${sx(b[0])},${sy(b[1])}`).reverse();
-    node.append(svg("polygon", { class: "band", points: [...upper, ...lower].join(" ") }));
-  }
-  for (const s of [...series].reverse()) { // the first series is drawn last, on top
-    const line = svg("polyline", { class: `line ${s.key}`, "data-series": s.key,
-      points: s.points.map(([x, y]) => `${sx(x)},${sy(y)}`).join(" ") });
-    const dot = ([x, y]) => svg("circle", { class: s.key, cx: sx(x), cy: sy(y), r: 2.5 },
-      svg("title", {}, `${s.label} at ${xLabel} ${int(x)}: ${+y.toPrecision(5)}${unit}`));
-    const dots = s.dots === false ? [] : s.points.map(dot); // a dot's title is its tooltip
-    node.append(line, ...dots);
-  }
-  const legend = svg("g", { class: "legend", "data-testid": "legend" });
-  let lx = M.left + 4;
-  for (const s of series) {
-    legend.append(
-      svg("line", { class: `line ${s.key}`, x1: lx, x2: lx + 18, y1: 12, y2: 12 }),
-      svg("text", { x: lx + 22, y: 16 }, s.label));
-    lx += 30 + s.label.length * 6.5;
-  }
-  if (band.length > 0) {
-    legend.append(svg("rect", { class: "band", x: lx, y: 7, width: 18, height: 10 }),
-      svg("text", { x: lx + 22, y: 16 }, "mean ± std"));
-  }
-  node.append(legend);
-}
 
 function drawCharts(gens) {
   const fitness = (x) => ({
@@ -226,22 +97,42 @@ function facts(p) {
   ].filter(([, v]) => v !== null && v !== undefined);
 }
 
+/** The best robots; a row opens its robot panel, its links save its genome as born and
+ * learned (a click on a link only saves). */
 function renderBest(runId, robots) {
   const none = el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no robot evaluated yet"));
   $("best-body").replaceChildren(...(robots.length === 0 ? [none] : []), ...robots.map((r, i) => {
-    const save = (genome, file, testid, label) => el("a", {
-      href: `data:application/json;charset=utf-8,${encodeURIComponent(`${JSON.stringify(genome, null, 2)}\n`)}`,
-      download: file, "data-testid": testid, "data-robot-id": r.robot_id }, label);
-    const link = el("span", {}, save(r.genome, `run-${runId}-robot-${r.robot_id}.json`,
-      "download-genome", "as born"), ...(r.learned_genome ? [" · ", save(r.learned_genome,
-      `run-${runId}-robot-${r.robot_id}-learned.json`, "download-learned", "learned")] : []));
-    return el("tr", { "data-testid": "best-row" }, el("td", {}, String(i + 1)),
+    const base = `run-${runId}-robot-${r.robot_id}`;
+    const ids = (testid) => ({ "data-testid": testid, "data-robot-id": r.robot_id });
+    const link = el("span", {}, jsonDownload(r.genome, `${base}.json`, ids("download-genome"),
+      "as born"), ...(r.learned_genome ? [" · ", jsonDownload(r.learned_genome,
+      `${base}-learned.json`, ids("download-learned"), "learned")] : []));
+    const row = el("tr", { "data-testid": "best-row", "data-robot-id": r.robot_id, tabindex: 0,
+      "aria-selected": shownRobot()?.id === r.robot_id, title: `open robot ${r.robot_id}` },
+      el("td", {}, String(i + 1)),
       el("td", { class: "num" }, String(r.robot_id)),
       el("td", { class: "num" }, `gen ${r.generation}`),
       el("td", { class: "num" }, metres(r.fitness)),
       el("td", { class: "num" }, int(r.evaluations ?? 0)),
       el("td", {}, link));
+    row.addEventListener("click", (e) => {
+      if (!e.target.closest("a")) showRobot(runId, r.robot_id);
+    });
+    row.addEventListener("keydown", (e) => { if (e.key === "Enter") showRobot(runId, r.robot_id); });
+    return row;
   }));
+}
+
+/** The URL's fragment says what is on show (#run=3&robot=7), so a reload shows it again. */
+function remember() {
+  const robot = shownRobot();
+  const fragment = state.selected === null ? ""
+    : `#run=${state.selected}${robot ? `&robot=${robot.id}` : ""}`;
+  history.replaceState(null, "", `${location.search}${fragment}`);
+  for (const row of $("best-body").rows) {
+    if (row.dataset.robotId === undefined) continue;
+    row.setAttribute("aria-selected", String(Number(row.dataset.robotId) === robot?.id));
+  }
 }
 
 async function renderDetail() {
@@ -263,13 +154,16 @@ async function renderDetail() {
   drawCharts(gens);
   renderBest(id, best);
   $("detail").dataset.generations = gens.length;
+  const robot = shownRobot();
+  if (robot?.run === id) await showRobot(id, robot.id); // it may have survived one more
 }
 
 function select(id) {
+  if (shownRobot()?.run !== id) hideRobot();
   state.selected = id;
   state.detailKey = null;
   $("detail-message").textContent = "";
-  history.replaceState(null, "", `${location.search}#run=${id}`);
+  remember();
   for (const row of $("runs-body").rows) {
     row.setAttribute("aria-selected", String(Number(row.dataset.runId) === id));
   }
@@ -391,6 +285,10 @@ $("launch-form").addEventListener("submit", async (event) => {
 $("refresh-now").addEventListener("click", () => refreshNow());
 document.addEventListener("visibilitychange", () => { if (!document.hidden) refreshNow(); });
 
-const fromHash = /^#run=(\d+)$/.exec(location.hash);
-if (fromHash) state.selected = Number(fromHash[1]);
+onRobotChange(remember);
+const fromHash = /^#run=(\d+)(?:&robot=(\d+))?$/.exec(location.hash);
+if (fromHash) {
+  state.selected = Number(fromHash[1]);
+  if (fromHash[2] !== undefined) showRobot(state.selected, Number(fromHash[2]));
+}
 refreshNow();

@@ -36,5 +36,12 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
         "/runs/{run_id}/generations",
         "/runs/{run_id}/best",
         "/runs/{run_id}/cancel",
+        "/runs/{run_id}/robots",
+        "/runs/{run_id}/robots/{robot_id}",
+        "/runs/{run_id}/robots/{robot_id}/samples",
+        "/runs/{run_id}/robots/{robot_id}/mjcf",
     }
     assert set(paths["/runs"]) == {"get", "post"}
+    mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]
+    assert set(mjcf["200"]["content"]) == {"application/xml"}  # a file, not JSON
+    assert set(mjcf) == {"200", "404", "422"}

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import httpx
+import mujoco
 import pytest
 import uvicorn
 from fastapi.testclient import TestClient
@@ -96,10 +97,16 @@ def test_the_page_references_only_its_own_server(page_client: TestClient) -> Non
     html = _served(page_client)["/"]
     for ref in re.findall(r'(?:src|href)="([^"]*)"', html):
         assert ref.startswith(("static/", "data:")), ref
-    script = _served(page_client)["/static/dashboard.js"]
+    scripts = {path: text for path, text in _served(page_client).items() if path.endswith(".js")}
+    script = "\n".join(scripts.values())
     assert re.findall(r"\bfetch\(\s*([^,)]+)", script) == ["path"]  # only through api()
+    assert "fetch(" in scripts["/static/util.js"]
     for url in re.findall(r"\bapi\(\s*[`\"]([^`\"]*)", script):
         assert url.startswith("runs"), url  # relative: the server that served the page
+    for url in re.findall(r"\bhref: *[`\"]([^`\"]*)", script):
+        assert url.startswith(("runs/", "data:")), url  # links too (the MJCF download)
+    for name in re.findall(r"^import .* from \"\./([^\"]+)\";$", script, flags=re.M):
+        assert name in ASSETS, name  # every module the page imports is served
 
 
 # ---- a real server and a real browser -----------------------------------------------
@@ -306,11 +313,111 @@ def test_a_finished_run_shows_its_curves_and_best_genomes(
     assert json.loads(text) == best_robots[0]["learned_genome"]
     assert list(robot.parameters(robot.loads(text))) == best_robots[0]["learned_params"]
 
+    expect(page.get_by_test_id("robot-panel")).to_be_hidden()  # a link saves, opens nothing
+
     shot = page.screenshot(path=str(tmp_path / "dashboard.png"), full_page=True)
     assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 10_000
     assert (tmp_path / "dashboard.png").read_bytes() == shot
     assert int.from_bytes(shot[16:20], "big") == 1400  # IHDR width: the viewport's
     Path("/tmp/dashboard.png").write_bytes(shot)
+    watched.check()
+
+
+def _panel(page: Page, robot_id: int) -> Any:
+    """The robot panel once it has drawn ``robot_id``."""
+    panel = page.locator(f'[data-testid="robot-panel"][data-robot-id="{robot_id}"]')
+    panel.wait_for()
+    return panel
+
+
+@pytest.mark.browser
+def test_a_best_robot_opens_its_lineage_learning_curve_and_mjcf(
+    live: Live, watched: Watched
+) -> None:
+    from playwright.sync_api import expect
+
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=0")
+    _select(page, live.run_id)
+    best = live.get(f"/runs/{live.run_id}/best", limit=BEST_LIMIT)
+    details = [live.get(f"/runs/{live.run_id}/robots/{r['robot_id']}") for r in best]
+    # The shown robot with the longest lineage, so that there are ancestors to draw.
+    index = max(range(len(details)), key=lambda i: (len(details[i]["lineage"]), -i))
+    chosen = details[index]
+    robot_id = chosen["robot_id"]
+    assert chosen["lineage"], "no best robot has an ancestor: the run is too small"
+    samples = live.get(f"/runs/{live.run_id}/robots/{robot_id}/samples")
+    expect(page.get_by_test_id("robot-panel")).to_be_hidden()
+
+    page.get_by_test_id("best-row").nth(index).click()
+    panel = _panel(page, robot_id)
+    title = f"Robot {robot_id} of run {live.run_id}"
+    expect(page.get_by_test_id("robot-title")).to_have_text(title)
+    row = page.locator(f'[data-testid="best-row"][data-robot-id="{robot_id}"]')
+    expect(row).to_have_attribute("aria-selected", "true")
+
+    lineage = _points(page, "chart-lineage", "lineage")
+    assert len(lineage) == len(chosen["lineage"]) + 1  # the ancestors and the robot itself
+    assert [x for x, _ in lineage] == sorted(x for x, _ in lineage)  # oldest on the left
+    highlight = page.get_by_test_id("chart-lineage").get_by_test_id("highlight")
+    expect(highlight).to_have_count(1)
+    assert float(highlight.get_attribute("cx") or "nan") == lineage[-1][0]  # the robot, last
+    expect(page.get_by_test_id("chart-lineage").get_by_test_id("x-label")).to_have_text(
+        "generation born"
+    )
+    ancestors = [str(a["robot_id"]) for a in chosen["lineage"]]
+    links = page.get_by_test_id("lineage-link")
+    expect(links).to_have_count(len(ancestors))
+    assert [links.nth(i).get_attribute("data-robot-id") for i in range(len(ancestors))] == ancestors
+
+    curve = _points(page, "chart-learning", "sample")
+    so_far = _points(page, "chart-learning", "best_so_far")
+    assert len(curve) == len(so_far) == len(samples) == chosen["evaluations"]
+    assert all(y_best <= y + 1e-6 for (_, y), (_, y_best) in zip(curve, so_far, strict=True))
+    expect(page.get_by_test_id("chart-learning").get_by_test_id("x-label")).to_have_text("sample")
+
+    survived = page.get_by_test_id("robot-survived")
+    expect(survived).to_have_attribute(
+        "data-generations", ",".join(str(g) for g in chosen["survived"])
+    )
+    expect(panel.locator('[data-fact="fitness"]')).to_have_text(f"{chosen['fitness']:.3f} m")
+
+    expect(page.get_by_test_id("robot-downloads")).to_contain_text(
+        f"python -m mujoco.viewer --mjcf run-{live.run_id}-robot-{robot_id}.xml"
+    )
+    with page.expect_download() as info:
+        page.get_by_test_id("robot-download-mjcf").click()
+    assert info.value.suggested_filename == f"run-{live.run_id}-robot-{robot_id}.xml"
+    xml = Path(info.value.path()).read_text(encoding="utf-8")
+    model = mujoco.MjModel.from_xml_string(xml)
+    assert model.nu == robot.develop(robot.loads(json.dumps(chosen["genome"]))).hinge_count > 0
+    for testid, key, suffix in (
+        ("robot-download-genome", "genome", ""),
+        ("robot-download-learned", "learned_genome", "-learned"),
+    ):
+        with page.expect_download() as info:
+            page.get_by_test_id(testid).click()
+        assert info.value.suggested_filename == f"run-{live.run_id}-robot-{robot_id}{suffix}.json"
+        assert json.loads(Path(info.value.path()).read_text(encoding="utf-8")) == chosen[key]
+
+    shot = panel.screenshot()
+    assert shot[:8] == b"\x89PNG\r\n\x1a\n" and len(shot) > 10_000
+    Path("/tmp/robot_panel.png").write_bytes(shot)
+
+    page.reload()  # the robot is in the URL with its run: a reload shows it again
+    _panel(page, robot_id)
+    expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {live.run_id}")
+
+    parent = chosen["lineage"][0]["robot_id"]  # an ancestor's link opens its own panel
+    page.get_by_test_id("lineage-link").first.click()
+    _panel(page, parent)
+    parent_detail = live.get(f"/runs/{live.run_id}/robots/{parent}")
+    assert len(_points(page, "chart-lineage", "lineage")) == len(parent_detail["lineage"]) + 1
+    expect(row).to_have_attribute("aria-selected", "false")
+
+    page.get_by_test_id("robot-close").click()
+    expect(page.get_by_test_id("robot-panel")).to_be_hidden()
+    assert page.evaluate("() => location.hash") == f"#run={live.run_id}"
     watched.check()
 
 

@@ -188,6 +188,84 @@ def test_get_robot_and_best_robots(
     assert [(r.robot_id, r.fitness) for r in best] == [(1, 3.0), (2, 3.0)]
 
 
+def test_lineage_walks_parents_back_to_generation_0_and_stops_at_damaged_rows(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    run_id = make_run()
+    family = [  # (robot_id, parent_id, generation)
+        (0, None, 0),
+        (1, None, 0),
+        (4, 0, 1),
+        (7, 4, 2),
+        (9, 7, 3),
+        (10, 1, 3),  # an old parent: elitist selection keeps robots for many generations
+        (11, 55, 3),  # a parent that is not there (parent_id is no foreign key)
+        (12, 13, 3),  # a "parent" born later: a walk that followed it could loop
+        (13, 12, 4),
+    ]
+    with sessions() as session:
+        db.add_robots(
+            session,
+            run_id,
+            [db.NewRobot(i, parent, gen, genome(i)) for i, parent, gen in family],
+        )
+        db.record_result(session, run_id, 4, result(2.5))
+        session.commit()
+        lineage = db.robot_lineage(session, run_id, 9)
+        assert [(a.robot_id, a.generation) for a in lineage] == [(7, 2), (4, 1), (0, 0)]
+        assert [a.parent_id for a in lineage] == [4, 0, None]
+        assert lineage[1].fitness == 2.5 and lineage[1].status == "done"
+        assert lineage[1].evaluations == 3 and lineage[0].fitness is None
+        assert [a.robot_id for a in db.robot_lineage(session, run_id, 10)] == [1]
+        assert db.robot_lineage(session, run_id, 0) == []
+        assert db.robot_lineage(session, run_id, 11) == []
+        assert db.robot_lineage(session, run_id, 12) == []
+        assert [a.robot_id for a in db.robot_lineage(session, run_id, 13)] == [12]
+        with pytest.raises(db.NotFoundError, match="no robot 99 in run"):
+            db.robot_lineage(session, run_id, 99)
+
+
+def test_survived_generations_are_the_population_rows(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    run_id = make_run()
+    stats = db.GenerationStats(best=1, mean=1, std=0, best_so_far=1, wall_seconds=1)
+    with sessions() as session:
+        db.add_robots(session, run_id, robots(0, 1, 2))
+        for robot_id in (0, 1, 2):
+            db.record_result(session, run_id, robot_id, result(1.0))
+        db.write_generation(session, run_id, 0, [(0, 0), (1, 1)], stats, evaluations=3)
+        db.write_generation(session, run_id, 1, [(1, 0), (2, 1)], stats, evaluations=3)
+        db.write_generation(session, run_id, 2, [(1, 0), (0, 1)], stats, evaluations=3)
+        session.commit()
+        assert db.survived_generations(session, run_id, 0) == [0, 2]
+        assert db.survived_generations(session, run_id, 1) == [0, 1, 2]
+        assert db.survived_generations(session, run_id, 2) == [1]
+        assert db.survived_generations(session, run_id, 99) == []
+
+
+def test_list_robots_pages_by_robot_id(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    run_id, other = make_run(), make_run()
+    with sessions() as session:
+        db.add_robots(session, run_id, robots(0, 1, 2) + robots(3, 4, 5, 6, generation=1))
+        db.add_robots(session, other, robots(0, 1))
+        db.record_result(session, run_id, 4, result(0.5))
+        session.commit()
+        pages = [db.list_robots(session, run_id, limit=3, offset=k) for k in (0, 3, 6, 9)]
+        assert [[r.robot_id for r in page] for page in pages] == [[0, 1, 2], [3, 4, 5], [6], []]
+        assert pages[1][1] == db.RobotSummary(
+            robot_id=4, parent_id=0, generation=1, status="done", fitness=0.5, evaluations=3
+        )
+        born = db.list_robots(session, run_id, generation=1, limit=2, offset=1)
+        assert [r.robot_id for r in born] == [4, 5]
+        assert db.list_robots(session, run_id, generation=7) == []
+        for bad in ({"limit": 0}, {"offset": -1}, {"generation": -1}, {"limit": True}):
+            with pytest.raises(ValueError, match=next(iter(bad))):
+                db.list_robots(session, run_id, **bad)  # type: ignore[arg-type]
+
+
 def test_delete_run_cascades(sessions: db.SessionFactory, make_run: Callable[..., int]) -> None:
     doomed, kept = make_run(), make_run()
     for run_id in (doomed, kept):
