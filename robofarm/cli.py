@@ -325,6 +325,19 @@ def cmd_runs(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_recheck(args: argparse.Namespace) -> int:
+    from robofarm.recheck import recheck, recheck_text
+
+    report = recheck(
+        _sessions(args.db), args.run, top=args.top, preset=args.preset, progress=not args.json
+    )
+    if args.json:
+        _print_json(report)
+    else:
+        print(recheck_text(report))
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from analysis import format_run_ids, parse_run_ids, write_report
 
@@ -469,6 +482,18 @@ def build_parser() -> argparse.ArgumentParser:
     runs = sub.add_parser("runs", help="list the runs in the database")
     _add_db(runs)
     runs.set_defaults(func=cmd_runs)
+
+    check = sub.add_parser(
+        "recheck",
+        help="run a run's best robots again with their learned controllers: under its own "
+        "physics (must give the recorded fitness back) and under a reference preset",
+    )
+    check.add_argument("run", type=_positive_int, help="run id")
+    check.add_argument("--top", type=_positive_int, default=10, help="how many (default 10)")
+    check.add_argument("--preset", choices=presets, default="paper", help="the reference")
+    check.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_db(check)
+    check.set_defaults(func=cmd_recheck)
 
     report = sub.add_parser(
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
