@@ -648,24 +648,25 @@ def record_result(session: Session, run_id: int, robot_id: int, result: RobotRes
     ``result.failed`` stores status ``failed`` (with ``result.error``) instead of ``done``;
     fitness and the rest are stored as given either way.
     """
-    values = _result_values(result, utcnow())
-    samples = _sample_rows(run_id, robot_id, result)
+    return record_results(session, run_id, [(robot_id, result)])[0]
+
+
+def _claim_result(session: Session, run_id: int, robot_id: int, result: RobotResult) -> bool:
+    """The robot's row takes the result if it is still pending; False if it was not."""
     stmt = (
         update(Robot)
         .where(Robot.run_id == run_id, Robot.robot_id == robot_id, Robot.status == "pending")
-        .values(**values)
+        .values(**_result_values(result, utcnow()))
         .execution_options(synchronize_session=False)
     )
-    if _rowcount(session.execute(stmt)) != 1:
-        exists = session.execute(
-            select(Robot.status).where(Robot.run_id == run_id, Robot.robot_id == robot_id)
-        ).first()
-        if exists is None:
-            raise NotFoundError(f"robot_id: no robot {robot_id} in run {run_id}")
-        return False
-    if samples:
-        session.execute(insert(Sample), samples)
-    return True
+    if _rowcount(session.execute(stmt)) == 1:
+        return True
+    exists = session.execute(
+        select(Robot.status).where(Robot.run_id == run_id, Robot.robot_id == robot_id)
+    ).first()
+    if exists is None:
+        raise NotFoundError(f"robot_id: no robot {robot_id} in run {run_id}")
+    return False
 
 
 def record_results(
@@ -673,8 +674,18 @@ def record_results(
 ) -> list[bool]:
     """``record_result`` for several (robot_id, result) pairs in the caller's one
     transaction: when results arrive in bursts, one commit for all of them saves a disk
-    flush per robot (the dominant cost on PostgreSQL)."""
-    return [record_result(session, run_id, robot_id, result) for robot_id, result in results]
+    flush per robot (the dominant cost on PostgreSQL), and the samples of every robot that
+    took its result go in as one multi-row insert instead of one statement per robot."""
+    taken = [_claim_result(session, run_id, robot_id, result) for robot_id, result in results]
+    samples = [
+        row
+        for (robot_id, result), fresh in zip(results, taken, strict=True)
+        if fresh
+        for row in _sample_rows(run_id, robot_id, result)
+    ]
+    if samples:
+        session.execute(insert(Sample), samples)
+    return taken
 
 
 def get_robot(session: Session, run_id: int, robot_id: int) -> RobotRow | None:
