@@ -202,7 +202,14 @@ def _float(name: str, value: object) -> float:
 def _floats(name: str, values: object) -> list[float]:
     if isinstance(values, str | bytes) or not isinstance(values, Sequence):
         raise ValueError(f"{name}: expected a sequence of numbers, got {type(values).__name__}")
-    return [_float(f"{name}[{i}]", v) for i, v in enumerate(values)]
+    out = []
+    for i, value in enumerate(values):
+        # Plain finite floats, nearly every value a run writes, skip the general check.
+        if type(value) is float and math.isfinite(value):
+            out.append(value)
+        else:
+            out.append(_float(f"{name}[{i}]", value))
+    return out
 
 
 def _text(name: str, value: object, *, max_length: int | None = None) -> str:

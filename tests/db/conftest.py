@@ -20,6 +20,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import Engine, create_engine, make_url, text
 from sqlalchemy.exc import OperationalError
+from sqlalchemy.pool import NullPool
 
 import db
 from tests.db.processes import CONTENDERS
@@ -35,7 +36,9 @@ class PostgresServer:
 
     def __init__(self, admin_url: str) -> None:
         self.admin_url = admin_url
-        self.admin = create_engine(admin_url, isolation_level="AUTOCOMMIT")
+        # Never pooled: a connection kept from before a server restart (another test
+        # restarts PostgreSQL) would be dead when the session's databases are dropped.
+        self.admin = create_engine(admin_url, isolation_level="AUTOCOMMIT", poolclass=NullPool)
         self.created: list[str] = []
 
     def create_database(self) -> str:
