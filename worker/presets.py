@@ -78,9 +78,10 @@ class PhysicsPreset:
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
 # Chosen with `robofarm bench fidelity` (README, "Figures"). On its 100 robots (seed 0) the
 # floor rho(paper, paper shifted 1 mm) is 0.750; Euler at 1.25 ms without bracket contacts
-# reached 0.793 at 5.5x the speed of paper. Faster candidates fell below the floor there:
-# Euler 1.667 ms 0.589 (7.6x), Euler 2 ms 0.551 (8.8x); on other samples of 40-60 robots
-# Euler 2 ms scored 0.69-0.81 against floors of 0.48-0.77, a coin flip at best.
+# reached 0.793 at 5.5x the speed of paper (5.2x once the native collision filter sped up
+# both; over 300 robots 0.798 against a floor of 0.764). Faster candidates fell below the
+# floor there: Euler 1.667 ms 0.589 (7.6x), Euler 2 ms 0.551 (8.8x); on other samples of
+# 40-60 robots Euler 2 ms scored 0.69-0.81 against floors of 0.48-0.77, a coin flip at best.
 FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.00125, hinge_contacts="no_bracket")
 
 PRESETS: dict[str, PhysicsPreset] = {"paper": PAPER, "fast": FAST}
