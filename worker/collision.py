@@ -50,7 +50,9 @@ class NativeFilterWarning(UserWarning):
 
 _lock = threading.Lock()
 _library: ctypes.CDLL | None = None
-_status: FilterStatus | None = None
+_failure: FilterStatus | None = None
+"""Why building or loading the filter failed in this process (tried, and warned, once)."""
+_ACTIVE = FilterStatus(True, "active")
 
 
 def _source() -> bytes:
@@ -108,17 +110,23 @@ def build(target: Path) -> Path:
     return target
 
 
+def _switched_off() -> FilterStatus | None:
+    if os.environ.get(ENV_SWITCH, "1") == "0":
+        return FilterStatus(False, f"switched off by {ENV_SWITCH}=0")
+    return None
+
+
 def install() -> FilterStatus:
     """Put the filter in place for this process (idempotent); never raises."""
-    global _library, _status
+    global _library, _failure
     with _lock:
         if _library is not None and _library.robofarm_installed():
-            return FilterStatus(True, "active")
-        if os.environ.get(ENV_SWITCH, "1") == "0":
-            _status = FilterStatus(False, f"switched off by {ENV_SWITCH}=0")
-            return _status
-        if _status is not None and not _status.active and _library is None:
-            return _status  # already failed in this process: warn once
+            return _ACTIVE
+        off = _switched_off()
+        if off is not None:
+            return off
+        if _failure is not None:
+            return _failure
         try:
             if _library is None:
                 target = library_path()
@@ -126,16 +134,16 @@ def install() -> FilterStatus:
                     build(target)
                 _library = ctypes.CDLL(str(target))
             _library.robofarm_install()
-            _status = FilterStatus(True, "active")
         except OSError as error:
-            _status = FilterStatus(False, str(error))
+            _failure = FilterStatus(False, str(error))
             warnings.warn(
                 f"robofarm's native collision filter is unavailable ({error}); simulations "
                 "use MuJoCo's own height-field collision: the same results, about 1.5x slower",
                 NativeFilterWarning,
                 stacklevel=2,
             )
-        return _status
+            return _failure
+        return _ACTIVE
 
 
 def uninstall() -> None:
@@ -149,6 +157,6 @@ def status() -> FilterStatus:
     with _lock:
         if _library is not None:
             if _library.robofarm_installed():
-                return FilterStatus(True, "active")
+                return _ACTIVE
             return FilterStatus(False, "uninstalled in this process")
-        return _status or FilterStatus(False, "not installed in this process")
+        return _switched_off() or _failure or FilterStatus(False, "not installed in this process")
