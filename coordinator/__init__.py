@@ -8,6 +8,7 @@ below have no such dependency.
 from coordinator.config import ConfigError, MutationConfig, RunConfig, build_config
 from coordinator.diversity import mean_pairwise_distance, tree_edit_distance
 from coordinator.evolution import Evolution, EvolutionState, GenerationSummary, Individual
+from coordinator.paper_ted import diversity_paper, mean_paper_distance, paper_tree_edit_distance
 
 __all__ = [
     "ConfigError",
@@ -18,6 +19,9 @@ __all__ = [
     "MutationConfig",
     "RunConfig",
     "build_config",
+    "diversity_paper",
     "mean_pairwise_distance",
+    "mean_paper_distance",
+    "paper_tree_edit_distance",
     "tree_edit_distance",
 ]

@@ -151,9 +151,12 @@ def bench_fidelity(*, robots: int = 100, seed: int = 0, realisations: int = 1) -
 
 
 def bench_diversity(*, seed: int = 0) -> dict[str, object]:
+    """Both stored measures: zss (timed against the zss library) and, under ``paper``, the
+    paper's top-down distance on 200 random genomes with its ratio to zss."""
     from coordinator.diversity import bench_diversity as run
+    from coordinator.paper_ted import bench_paper_diversity
 
-    return dict(run(seed=seed))
+    return {**run(seed=seed), "paper": bench_paper_diversity(seed=seed)}
 
 
 def bench_coordinator(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
