@@ -7,8 +7,9 @@ for parameter vectors and (``JSONB`` on PostgreSQL, for ``config @> ...`` querie
 run config. Genomes are ``Text`` holding the exact JSON the coordinator produced, because
 resuming and comparing runs relies on that text, not on a re-serialisation of it.
 
-The first Alembic revision creates exactly this metadata; ``tests/db`` checks that
-``compare_metadata`` finds no difference, so a change here needs a new revision.
+The Alembic revisions (``db/migrations/versions``) together create exactly this metadata;
+``tests/db`` checks that ``compare_metadata`` finds no difference, so a change here needs a
+new revision.
 """
 
 from __future__ import annotations
@@ -155,8 +156,9 @@ class PopulationMember(Base):
 
 
 class GenerationStat(Base):
-    """Fitness statistics of one generation's population. ``diversity`` is filled later,
-    off the coordinator's critical path (it needs tree edit distances)."""
+    """Fitness statistics of one generation's population. ``diversity`` (zss, unit-cost
+    Zhang-Shasha) and ``diversity_paper`` (the paper's top-down tree edit distance, the one
+    its figures report) are filled later, off the coordinator's critical path."""
 
     __tablename__ = "generation_stats"
 
@@ -169,6 +171,7 @@ class GenerationStat(Base):
     std: Mapped[float] = mapped_column(Double)
     best_so_far: Mapped[float] = mapped_column(Double)
     diversity: Mapped[float | None] = mapped_column(Double)
+    diversity_paper: Mapped[float | None] = mapped_column(Double)
     evaluations: Mapped[int] = mapped_column(BigInteger)
     wall_seconds: Mapped[float] = mapped_column(Double)
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
@@ -176,7 +179,9 @@ class GenerationStat(Base):
 
 class Sample(Base):
     """Every learning sample of every robot: ``idx`` is its position in the learning loop,
-    so ``ORDER BY idx`` is the robot's learning curve."""
+    so ``ORDER BY idx`` is the robot's learning curve. ``zeroed_by`` names the fitness rule
+    that set a sample's fitness to 0 (``fall``, ``outliers``, ``unstable``), null when none
+    did, so that a zero can be told apart from a robot that did not move."""
 
     __tablename__ = "samples"
     __table_args__ = (
@@ -190,3 +195,4 @@ class Sample(Base):
     idx: Mapped[int] = mapped_column(Integer, primary_key=True)
     params: Mapped[list[float]] = mapped_column(JSON)
     fitness: Mapped[float] = mapped_column(Double)
+    zeroed_by: Mapped[str | None] = mapped_column(String(16))
