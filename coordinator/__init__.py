@@ -9,9 +9,11 @@ from coordinator.config import ConfigError, MutationConfig, RunConfig, build_con
 from coordinator.diversity import mean_pairwise_distance, tree_edit_distance
 from coordinator.evolution import Evolution, EvolutionState, GenerationSummary, Individual
 from coordinator.paper_ted import diversity_paper, mean_paper_distance, paper_tree_edit_distance
+from coordinator.population_diversity import Diversity, population_diversity
 
 __all__ = [
     "ConfigError",
+    "Diversity",
     "Evolution",
     "EvolutionState",
     "GenerationSummary",
@@ -23,5 +25,6 @@ __all__ = [
     "mean_pairwise_distance",
     "mean_paper_distance",
     "paper_tree_edit_distance",
+    "population_diversity",
     "tree_edit_distance",
 ]

@@ -292,8 +292,8 @@ def _drive(url: str, config: RunConfig) -> dict[str, Any]:
         engine.dispose()
     if run is None or run.status != "finished" or run.generation != config.last_generation:
         raise RuntimeError(f"bench: the run did not finish ({run})")
-    if any(s.diversity is None for s in stats):
-        raise RuntimeError("bench: a generation has no diversity")
+    if any(s.diversity is None or s.diversity_paper is None for s in stats):
+        raise RuntimeError("bench: a generation lacks a diversity measure")
     timings = dispatcher.timings
     diversity = sorted(pool.intervals)
     generations = config.last_generation + 1

@@ -29,9 +29,9 @@ import db
 import robot
 from coordinator.config import RunConfig
 from coordinator.dispatch import Dispatcher
-from coordinator.diversity import mean_pairwise_distance
 from coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled
 from coordinator.evolution import Evolution, EvolutionState, Individual
+from coordinator.population_diversity import Diversity, population_diversity
 from worker.task import TaskRequest, TaskResult
 
 
@@ -48,6 +48,7 @@ class Progress:
     max_evaluations: int
     best_so_far: float | None
     diversity: float | None
+    diversity_paper: float | None
 
 
 ProgressCallback = Callable[[Progress], None]
@@ -147,7 +148,7 @@ class Coordinator:
         self.progress = progress
         self.stop = stop
         self._diversity_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="diversity")
-        self._diversity: dict[int, float] = {}
+        self._diversity: dict[int, Diversity] = {}
         self._generation_started = time.perf_counter()
 
     # -- database helpers: each call is one short transaction, retried when transient --
@@ -317,8 +318,8 @@ class Coordinator:
                 s, run_id, state.generation, members, stats, summary.evaluations
             )
         )
-        trees = [robot.labelled_tree(i.genome) for i in state.population]
-        future = self._diversity_pool.submit(mean_pairwise_distance, trees)
+        genomes = [i.genome for i in state.population]
+        future = self._diversity_pool.submit(population_diversity, genomes)
         future.add_done_callback(partial(self._store_diversity, run_id, state.generation))
         self._report(
             run_id,
@@ -329,20 +330,27 @@ class Coordinator:
             state.best_so_far,
         )
 
-    def _store_diversity(self, run_id: int, generation: int, future: Future[float]) -> None:
+    def _store_diversity(self, run_id: int, generation: int, future: Future[Diversity]) -> None:
         value = future.result()
         self._diversity[generation] = value
-        self._tx(lambda s: db.set_diversity(s, run_id, generation, value))
+        self._tx(lambda s: db.set_diversity(s, run_id, generation, value.zss, paper=value.paper))
 
     def _catch_up_diversity(self, run_id: int) -> None:
-        """Generations whose diversity a killed coordinator never wrote."""
+        """Generations whose diversity a killed coordinator never wrote, or whose paper
+        measure was not stored yet (recorded before it existed)."""
         missing = self._tx(lambda s: db.generations_missing_diversity(s, run_id))
         for generation in missing:
             rows = self._tx(partial(db.population, run_id=run_id, generation=generation))
-            trees = [robot.labelled_tree(robot.loads(r.genome)) for r in rows]
-            value = mean_pairwise_distance(trees)
+            value = population_diversity([robot.loads(r.genome) for r in rows])
             self._diversity[generation] = value
-            self._tx(partial(db.set_diversity, run_id=run_id, generation=generation, value=value))
+            store = partial(
+                db.set_diversity,
+                run_id=run_id,
+                generation=generation,
+                value=value.zss,
+                paper=value.paper,
+            )
+            self._tx(store)
 
     def _report(
         self,
@@ -369,7 +377,8 @@ class Coordinator:
                 evaluations=used,
                 max_evaluations=config.evaluations_after(config.last_generation),
                 best_so_far=best,
-                diversity=self._diversity[latest] if latest is not None else None,
+                diversity=self._diversity[latest].zss if latest is not None else None,
+                diversity_paper=self._diversity[latest].paper if latest is not None else None,
             )
         )
 

@@ -162,6 +162,7 @@ _STATS_COLUMNS: Final = (
     GenerationStat.std,
     GenerationStat.best_so_far,
     GenerationStat.diversity,
+    GenerationStat.diversity_paper,
     GenerationStat.evaluations,
     GenerationStat.wall_seconds,
     GenerationStat.created_at,
@@ -931,15 +932,19 @@ def write_generation(
     return True
 
 
-def set_diversity(session: Session, run_id: int, generation: int, value: float) -> None:
-    """Store a generation's population diversity (computed after the generation, off the
-    coordinator's critical path). Overwrites: the value is a pure function of the
-    population, so a recomputation gives the same number."""
+def set_diversity(
+    session: Session, run_id: int, generation: int, value: float, *, paper: float
+) -> None:
+    """Store a generation's population diversity, both measures: ``value`` the zss tree
+    edit distance and ``paper`` the paper's top-down one (computed after the generation,
+    off the coordinator's critical path). Overwrites: each is a pure function of the
+    population, so a recomputation gives the same numbers."""
     number = _float("value", value)
+    paper_number = _float("paper", paper)
     stmt = (
         update(GenerationStat)
         .where(GenerationStat.run_id == run_id, GenerationStat.generation == generation)
-        .values(diversity=number)
+        .values(diversity=number, diversity_paper=paper_number)
         .execution_options(synchronize_session=False)
     )
     if _rowcount(session.execute(stmt)) != 1:
@@ -947,10 +952,12 @@ def set_diversity(session: Session, run_id: int, generation: int, value: float) 
 
 
 def generations_missing_diversity(session: Session, run_id: int) -> list[int]:
-    """Written generations whose diversity is not stored yet (a coordinator died first)."""
+    """Written generations missing either diversity measure: a coordinator died before
+    storing it, or the generation was recorded before ``diversity_paper`` existed."""
+    missing = or_(GenerationStat.diversity.is_(None), GenerationStat.diversity_paper.is_(None))
     stmt = (
         select(GenerationStat.generation)
-        .where(GenerationStat.run_id == run_id, GenerationStat.diversity.is_(None))
+        .where(GenerationStat.run_id == run_id, missing)
         .order_by(GenerationStat.generation)
     )
     return list(session.execute(stmt).scalars())
@@ -1064,6 +1071,7 @@ def dump_run(session: Session, run_id: int) -> dict[str, Any]:
             GenerationStat.std,
             GenerationStat.best_so_far,
             GenerationStat.diversity,
+            GenerationStat.diversity_paper,
             GenerationStat.evaluations,
         )
         .where(GenerationStat.run_id == run_id)
@@ -1106,6 +1114,7 @@ def dump_run(session: Session, run_id: int) -> dict[str, Any]:
                 "std": s.std,
                 "best_so_far": s.best_so_far,
                 "diversity": s.diversity,
+                "diversity_paper": s.diversity_paper,
                 "evaluations": int(s.evaluations),
             }
             for s in stats

@@ -94,6 +94,7 @@ class GenerationStatsRow:
     std: float
     best_so_far: float
     diversity: float | None
+    diversity_paper: float | None
     evaluations: int
     wall_seconds: float
     created_at: datetime
@@ -130,7 +131,7 @@ class RobotResult:
 @dataclass(frozen=True, slots=True)
 class GenerationStats:
     """Fitness statistics of a generation's population, as the coordinator computed them.
-    Diversity is not here: it is written later with ``set_diversity``."""
+    Diversity (both measures) is not here: it is written later with ``set_diversity``."""
 
     best: float
     mean: float

@@ -40,9 +40,11 @@ class ProgressBar:
         self._bar.n = progress.evaluations
         best = "-" if progress.best_so_far is None else f"{progress.best_so_far:.3f}"
         ted = "-" if progress.diversity is None else f"{progress.diversity:.2f}"
+        paper = "-" if progress.diversity_paper is None else f"{progress.diversity_paper:.2f}"
         self._bar.set_postfix_str(
             f"gen {progress.generation}/{progress.last_generation} "
-            f"robots {progress.robots_done}/{progress.robots_total} best {best} TED {ted}",
+            f"robots {progress.robots_done}/{progress.robots_total} best {best} "
+            f"TED {ted} paper TED {paper}",
             refresh=False,
         )
         self._bar.refresh()

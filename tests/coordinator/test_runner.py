@@ -5,13 +5,17 @@ from __future__ import annotations
 import random
 import threading
 from collections.abc import Iterator, Sequence
+from dataclasses import astuple
 
 import pytest
+from sqlalchemy import update
 
 import db
+import robot
 from coordinator.config import build_config
 from coordinator.dispatch import LocalDispatcher
 from coordinator.errors import RunCancelled
+from coordinator.population_diversity import population_diversity
 from coordinator.runner import Coordinator, LeaseError
 from tests.conftest import TINY, Crash, CrashingDispatcher
 from worker.task import TaskRequest, TaskResult
@@ -73,6 +77,9 @@ def test_a_run_persists_every_robot_sample_population_and_statistic(database_url
         stats = db.generation_stats(session, run_id)
         assert [s.generation for s in stats] == [0, 1, 2]
         assert all(s.diversity is not None and s.diversity >= 0 for s in stats)
+        for s in stats:  # both measures, of that generation's population's genomes
+            genomes = [robot.loads(m.genome) for m in db.population(session, run_id, s.generation)]
+            assert (s.diversity, s.diversity_paper) == astuple(population_diversity(genomes))
         assert [s.evaluations for s in stats] == [8, 16, 24]
         best_so_far = [s.best_so_far for s in stats]
         assert best_so_far == sorted(best_so_far)
@@ -117,6 +124,30 @@ def test_a_crashed_run_resumes_to_the_same_database(sqlite_url: str, crash_after
         crashing.run(run_id)
     Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), lease_ttl=0.3).run(run_id)
     assert _dump(sessions, run_id) == _dump(sessions, reference)
+
+
+def test_a_resumed_run_fills_in_the_paper_diversity_it_lacks(sqlite_url: str) -> None:
+    """Generations recorded before ``diversity_paper`` existed (revision 0002) have zss
+    diversity only; resuming the run computes the paper's measure for them."""
+    sessions = _sessions(sqlite_url)
+    run_id = _new_run(sessions, seed=23)
+    crashing = Coordinator(sessions=sessions, dispatcher=CrashingDispatcher(4), lease_ttl=0.3)
+    with pytest.raises(Crash):
+        crashing.run(run_id)
+    with sessions() as session:
+        session.execute(
+            update(db.GenerationStat)
+            .where(db.GenerationStat.run_id == run_id)
+            .values(diversity_paper=None)
+        )
+        session.commit()
+        assert db.generations_missing_diversity(session, run_id) == [0]
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), lease_ttl=0.3).run(run_id)
+    with sessions() as session:
+        assert db.generations_missing_diversity(session, run_id) == []
+        first = db.generation_stats(session, run_id)[0]
+        genomes = [robot.loads(m.genome) for m in db.population(session, run_id, 0)]
+    assert first.diversity_paper == population_diversity(genomes).paper
 
 
 def test_a_held_lease_keeps_a_second_coordinator_out(sqlite_url: str) -> None:

@@ -8,6 +8,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
+from sqlalchemy import update
 
 import db
 
@@ -78,7 +79,9 @@ def simulate_run(sessions: db.SessionFactory, seed: int, *, order: int, node: st
             session.commit()
     with sessions() as session:
         for generation in arrival.sample([0, 1], 2):
-            db.set_diversity(session, run_id, generation, 1.0 + generation / 3)
+            db.set_diversity(
+                session, run_id, generation, 1.0 + generation / 3, paper=2.0 + generation / 7
+            )
         db.set_run_status(session, run_id, "finished")
         session.commit()
     return run_id
@@ -141,6 +144,7 @@ def test_population_stats_and_progress(sessions: db.SessionFactory) -> None:
     assert [s.generation for s in stats] == [0, 1]
     assert stats[1].best == fitness[0] and stats[1].evaluations == 24
     assert [s.diversity for s in stats] == [1.0, 1.0 + 1 / 3]
+    assert [s.diversity_paper for s in stats] == [2.0, 2.0 + 1 / 7]
     assert stats[0].created_at.utcoffset() is not None
     assert run is not None and (run.generation, run.evaluations) == (1, 24)
     assert progress == {
@@ -226,12 +230,32 @@ def test_diversity_is_filled_later(
         db.write_generation(session, run_id, 0, [(0, 0), (1, 1)], STATS, 2)
         session.commit()
         assert db.generations_missing_diversity(session, run_id) == [0]
-        db.set_diversity(session, run_id, 0, 4.5)
+        db.set_diversity(session, run_id, 0, 4.5, paper=6.25)
         session.commit()
         assert db.generations_missing_diversity(session, run_id) == []
-        assert db.generation_stats(session, run_id)[0].diversity == 4.5
+        stats = db.generation_stats(session, run_id)[0]
+        assert (stats.diversity, stats.diversity_paper) == (4.5, 6.25)
         with pytest.raises(db.NotFoundError, match=r"generation: run .* has no generation 3"):
-            db.set_diversity(session, run_id, 3, 1.0)
+            db.set_diversity(session, run_id, 3, 1.0, paper=1.0)
+        with pytest.raises(ValueError, match="paper"):
+            db.set_diversity(session, run_id, 0, 1.0, paper=float("nan"))
+
+
+def test_generation_without_paper_diversity_is_missing(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    """A generation recorded before revision 0002 has zss diversity only: it is listed, so
+    a resumed run fills in the paper's measure too."""
+    run_id = _run_with_robots(sessions, make_run, range(2))
+    with sessions() as session:
+        db.write_generation(session, run_id, 0, [(0, 0), (1, 1)], STATS, 2)
+        session.execute(
+            update(db.GenerationStat)
+            .where(db.GenerationStat.run_id == run_id)
+            .values(diversity=3.0, diversity_paper=None)
+        )
+        session.commit()
+        assert db.generations_missing_diversity(session, run_id) == [0]
 
 
 def test_progress_of_a_generation_in_flight(
