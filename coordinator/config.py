@@ -49,7 +49,9 @@ class RunConfig(BaseModel):
     inheritance: Literal["darwinian", "lamarckian"] = "darwinian"
     max_evaluations: int | None = Field(1_000_000, ge=1)
     generations: int | None = Field(None, ge=0)
-    physics: Literal["paper", "fast"] = "paper"
+    physics: Literal["paper", "fast", "paper-v1", "fast-v1"] = "paper"
+    terrain: Literal["rough", "flat"] = "rough"
+    budget_rule: Literal["paper", "strict"] = "paper"
     duration: float = Field(30.0, gt=0.0, le=600.0)
     min_initial_size: int = Field(15, ge=1, le=200)
     max_size: int = Field(20, ge=1, le=200)
@@ -73,6 +75,8 @@ class RunConfig(BaseModel):
             )
         if self.physics not in PRESETS:
             raise ValueError(f"physics must be one of {', '.join(PRESETS)}")
+        if PRESETS[self.physics].model == "v1" and self.terrain != "rough":
+            raise ValueError(f"terrain: {self.physics} has only its rough corridor")
         return self
 
     @property
@@ -87,16 +91,22 @@ class RunConfig(BaseModel):
     def last_generation(self) -> int:
         """The index of the final generation (0 is the initial population).
 
-        With an evaluation budget, the last generation whose evaluations still fit: with the
-        paper's 1,000,000, that is 165 with learning 30 and 4,999 without (166 and 5,000
-        generations counting the initial one).
+        With an evaluation budget and the ``paper`` rule, as the paper's code counts:
+        ``int(max_evaluations / (budget x offspring))`` generations after the initial one
+        (``main.py:107-117, 308``), so 1,000,000 gives generations 0..166 with learning 30
+        (167 populations, 1,002,000 evaluations) and 0..5,000 without. The ``strict`` rule,
+        which runs recorded before carry, stops at the last generation whose evaluations
+        still fit: 165 and 4,999.
         """
         limits: list[int] = []
         if self.generations is not None:
             limits.append(self.generations)
         if self.max_evaluations is not None:
             per = self.offspring_size * self.learning_budget
-            limits.append((self.max_evaluations - self.initial_evaluations) // per)
+            if self.budget_rule == "paper":
+                limits.append(self.max_evaluations // per)
+            else:
+                limits.append((self.max_evaluations - self.initial_evaluations) // per)
         return min(limits)
 
 

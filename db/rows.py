@@ -113,7 +113,8 @@ class NewRobot:
 @dataclass(frozen=True, slots=True)
 class RobotResult:
     """What a worker reports for one robot. ``samples`` are (params, fitness) pairs in the
-    order the learner evaluated them."""
+    order the learner evaluated them; ``sample_zeroed_by`` (empty, or one per sample) names
+    the fitness rule that zeroed each sample (``outliers``, ``fall``, ``unstable``) or None."""
 
     fitness: float
     learned_params: Sequence[float]
@@ -126,6 +127,7 @@ class RobotResult:
     node: str | None = None
     failed: bool = False
     error: str | None = None
+    sample_zeroed_by: Sequence[str | None] = ()
 
 
 @dataclass(frozen=True, slots=True)

@@ -6,8 +6,8 @@ import numpy as np
 from tqdm import tqdm
 
 import robot
+from worker.learnable import learn_built
 from worker.learning import LearningSettings
-from worker.learning import learn as run_learning
 from worker.presets import PhysicsPreset
 from worker.simulation import simulator_for
 
@@ -27,6 +27,8 @@ def evaluate_command(
     sim = simulator_for(body, preset)
     x0 = robot.parameters(genome) if params is None else params
     unstable = 0
+    zeroed: list[str | None] = []
+    displacements: list[float] = []
     bar = tqdm(
         total=learn, desc="samples", unit="sim", disable=not progress or learn == 1, leave=False
     )
@@ -35,18 +37,23 @@ def evaluate_command(
         nonlocal unstable
         result = sim.evaluate(params)
         unstable += result.unstable
+        zeroed.append(result.zeroed_by)
+        displacements.append(result.displacement)
         bar.update(1)
         bar.set_postfix(last=f"{result.fitness:.3f}")
         return result.fitness
 
     try:
-        outcome = run_learning(objective, x0, settings=LearningSettings(budget=learn), seed=seed)
+        outcome = learn_built(
+            objective, x0, robot=sim.robot, settings=LearningSettings(budget=learn), seed=seed
+        )
     finally:
         bar.close()
     curve = [s.fitness for s in outcome.samples]
     best_so_far = np.maximum.accumulate(curve).tolist() if curve else []
     report: dict[str, object] = {
         "preset": preset.name,
+        "terrain": preset.terrain,
         "duration_s": preset.duration,
         "modules": body.size,
         "hinges": body.hinge_count,
@@ -55,6 +62,10 @@ def evaluate_command(
         "fitness": outcome.best_fitness,
         "best_params": list(outcome.best_params),
         "sample_fitness": curve,
+        "sample_displacement": displacements,
+        "sample_zeroed_by": zeroed,
+        "displacement": displacements[curve.index(outcome.best_fitness)] if curve else 0.0,
+        "zeroed_by": zeroed[curve.index(outcome.best_fitness)] if curve else None,
         "unstable_samples": unstable,
         "simulation_seconds": round(outcome.simulation_seconds, 4),
         "optimizer_seconds": round(outcome.optimizer_seconds, 4),
@@ -70,6 +81,13 @@ def evaluate_command(
         lines += [f"{i:6d}  {f:8.4f}  {b:8.4f}" for i, (f, b) in rows]
     if unstable:
         lines.append(f"unstable samples (scored 0): {unstable}")
+    rules = {rule: zeroed.count(rule) for rule in ("outliers", "fall") if rule in zeroed}
+    if rules:
+        lines.append(
+            "zeroed by the paper's rules: "
+            + ", ".join(f"{rule} {n}" for rule, n in rules.items())
+            + (f" (displacement {displacements[0]:.4f} m)" if len(curve) == 1 else "")
+        )
     lines.append(f"fitness: {outcome.best_fitness:.4f} m")
     report["text"] = "\n".join(lines)
     return report

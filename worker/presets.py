@@ -1,9 +1,16 @@
-"""Physics presets: how a 30-s evaluation is integrated.
+"""Physics presets: which model a 30-s evaluation simulates, and how it is integrated.
 
-``paper`` is what the paper's code ran (RK4 at 1 ms). ``fast`` is chosen by measurement with
-``robofarm bench fidelity``: its ranking of robots must agree with ``paper`` at least as
-well as ``paper`` agrees with itself under a 1 mm shift of the start (a 30-s run is chaotic,
-so that is the floor any cheaper physics is judged against).
+``paper`` is the model the paper's code builds and runs (``docs/fidelity.md``): its masses,
+hinge layout, self-collision, control timing, terrain, start and fitness rule, RK4 at 1 ms.
+``fast`` is chosen by measurement with ``robofarm bench fidelity``: its ranking of robots
+must agree with ``paper`` at least as well as ``paper`` agrees with itself under a 1 mm shift
+of the start (a 30-s run is chaotic, so that is the floor any cheaper physics is judged
+against).
+
+``paper-v1`` and ``fast-v1`` are robofarm's first model (nominal masses, its own hinge
+layout and terrain, no self-collision, control from t = 0, plain displacement). Runs
+recorded before the paper's model was reproduced name them in their config, so that they
+keep, and ``robofarm recheck`` still reproduces, the physics they ran with.
 """
 
 from __future__ import annotations
@@ -11,12 +18,16 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Literal
 
+from worker.terrain import TERRAINS, TerrainKind
+
 Integrator = Literal["Euler", "RK4", "implicit", "implicitfast"]
 INTEGRATORS: tuple[str, ...] = ("Euler", "RK4", "implicit", "implicitfast")
 Cone = Literal["pyramidal", "elliptic"]
 # Which boxes of a hinge touch the ground: every one, all but the frame bracket (which sits
 # between the parent and the servo and is thinner than both), or only the end plate.
 HingeContacts = Literal["all", "no_bracket", "end_plate"]
+ModelKind = Literal["paper", "v1"]
+MODELS: tuple[str, ...] = ("paper", "v1")
 HINGE_CONTACTS: dict[str, frozenset[str]] = {
     "all": frozenset({"frame", "servo1", "servo2"}),
     "no_bracket": frozenset({"servo1", "servo2"}),
@@ -36,8 +47,16 @@ class PhysicsPreset:
     ls_iterations: int = 50
     tolerance: float = 1e-8
     hinge_contacts: HingeContacts = "all"
+    model: ModelKind = "paper"
+    terrain: TerrainKind = "rough"
 
     def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"model: must be one of {', '.join(MODELS)}, got {self.model!r}")
+        if self.terrain not in TERRAINS:
+            raise ValueError(f"terrain: must be one of {', '.join(TERRAINS)}, got {self.terrain!r}")
+        if self.model == "v1" and self.terrain != "rough":
+            raise ValueError("terrain: the v1 model has only its rough corridor")
         if self.integrator not in INTEGRATORS:
             raise ValueError(f"integrator: must be one of {', '.join(INTEGRATORS)}")
         if not 0.0 < self.timestep <= 0.05:
@@ -74,17 +93,31 @@ class PhysicsPreset:
     def with_duration(self, duration: float) -> PhysicsPreset:
         return replace(self, duration=duration)
 
+    def with_terrain(self, terrain: str) -> PhysicsPreset:
+        """The preset on another terrain (``rough`` or ``flat``; checked on creation)."""
+        if terrain not in TERRAINS:
+            raise ValueError(f"terrain: must be one of {', '.join(TERRAINS)}, got {terrain!r}")
+        return replace(self, terrain=terrain)  # type: ignore[arg-type]
+
 
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
-# Chosen with `robofarm bench fidelity` (README, "Figures"). On its 100 robots (seed 0) the
-# floor rho(paper, paper shifted 1 mm) is 0.750; Euler at 1.25 ms without bracket contacts
-# reached 0.793 at 5.5x the speed of paper (5.2x once the native collision filter sped up
-# both; over 300 robots 0.798 against a floor of 0.764). Faster candidates fell below the
-# floor there: Euler 1.667 ms 0.589 (7.6x), Euler 2 ms 0.551 (8.8x); on other samples of
-# 40-60 robots Euler 2 ms scored 0.69-0.81 against floors of 0.48-0.77, a coin flip at best.
+# Derived again from the paper's model with `robofarm bench fidelity` (README, "Figures").
 FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.00125, hinge_contacts="no_bracket")
 
-PRESETS: dict[str, PhysicsPreset] = {"paper": PAPER, "fast": FAST}
+# robofarm's first model. On its 100 robots (seed 0) the floor rho(paper-v1, shifted 1 mm)
+# was 0.750; Euler at 1.25 ms without bracket contacts reached 0.793 at 5.5x the speed
+# (over 300 robots 0.798 against a floor of 0.764).
+PAPER_V1 = PhysicsPreset(name="paper-v1", integrator="RK4", timestep=0.001, model="v1")
+FAST_V1 = PhysicsPreset(
+    name="fast-v1", integrator="Euler", timestep=0.00125, hinge_contacts="no_bracket", model="v1"
+)
+
+PRESETS: dict[str, PhysicsPreset] = {
+    "paper": PAPER,
+    "fast": FAST,
+    "paper-v1": PAPER_V1,
+    "fast-v1": FAST_V1,
+}
 
 
 def get_preset(name: str) -> PhysicsPreset:

@@ -1,9 +1,12 @@
 """One evaluation: the sine controller drives a compiled robot for the preset's duration.
 
 The controller is open loop (a function of time only), so the whole 20-Hz target table is
-computed up front with numpy and the run is one ``mj_step(..., nstep)`` call per control
-period: Python touches the simulation 600 times in 30 s, not 30,000, which keeps the
-evaluation within a few percent of raw MuJoCo stepping (``robofarm bench sim``).
+computed up front with numpy and the run is one ``mj_step(..., n)`` call between control
+events (``worker.schedule``): Python touches the simulation about 750 times in 30 s, not
+30,000, which keeps the evaluation within a few percent of raw MuJoCo stepping
+(``robofarm bench sim``). Under the ``paper`` model the controller acts where the paper's
+loop acts, its sine clock starting at 0 on the first call and advancing 0.2 rad a call
+(``sine_brain_simple.py:52-57``), and the score is the paper's (``worker.fitness``).
 """
 
 from __future__ import annotations
@@ -18,10 +21,11 @@ import numpy as np
 import numpy.typing as npt
 
 from robot import Body, Genome, develop, parameters
+from worker.fitness import ZeroedBy, paper_score
 from worker.geometry import HINGE_RANGE
-from worker.model import RobotModel, compile_robot
+from worker.model import Ground, RobotModel, compile_robot
 from worker.presets import PhysicsPreset
-from worker.terrain import Terrain
+from worker.schedule import Schedule, paper_schedule, v1_schedule
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -41,21 +45,42 @@ class Evaluation:
 
     ``unstable`` runs score 0 and are flagged rather than raised: one bad robot must never
     stop a generation. ``simulated`` is False for robots without hinges, which score 0 for
-    free but still count as an evaluation.
+    free but still count as an evaluation. ``displacement`` is the raw forward displacement
+    and ``zeroed_by`` the rule that set the fitness to 0 in its place (the paper's outlier
+    and fall rules, or an unstable simulation); the ``v1`` model has no such rules.
     """
 
     fitness: float
     unstable: bool
     simulated: bool
     seconds: float
+    displacement: float = 0.0
+    outliers: int = 0
+    zeroed_by: ZeroedBy | None = None
+
+
+def schedule_of(robot: RobotModel, preset: PhysicsPreset) -> Schedule:
+    if robot.model_kind == "v1":
+        return v1_schedule(preset.steps_per_control, preset.control_updates)
+    return paper_schedule(preset.timestep, preset.duration, preset.control_hz)
 
 
 def control_table(robot: RobotModel, params: FloatArray, preset: PhysicsPreset) -> FloatArray:
-    """Targets for every control period: A sin(4 t + 2 pi P + offset), clipped to the range."""
+    """Targets for every control call: A sin(4 t + 2 pi P + offset), clipped to the range.
+
+    ``paper``: t is the paper's sine clock, 0 at the first call and grown by the control
+    period times 4 rad/s per call (summed as the paper sums it); ``v1``: the call's time.
+    """
     amplitude = params[0::2][robot.hinge_param]
     phase = params[1::2][robot.hinge_param]
-    t = np.arange(preset.control_updates, dtype=np.float64)[:, None] / preset.control_hz
-    targets = amplitude * np.sin(FREQUENCY * t + 2.0 * np.pi * phase + robot.phase_offset)
+    calls = len(schedule_of(robot, preset).control)
+    if robot.model_kind == "v1":
+        t = np.arange(calls, dtype=np.float64)[:, None] / preset.control_hz
+        targets = amplitude * np.sin(FREQUENCY * t + 2.0 * np.pi * phase + robot.phase_offset)
+    else:
+        increment = (1.0 / preset.control_hz) * FREQUENCY
+        clock = np.cumsum(np.full(calls, increment))[:, None] - increment
+        targets = amplitude * np.sin(clock + (phase * 2 * np.pi + robot.phase_offset))
     table: FloatArray = np.clip(targets, -HINGE_RANGE, HINGE_RANGE)
     return table
 
@@ -67,19 +92,47 @@ class Simulator:
         self.robot = robot
         self.preset = preset
         self.data = mujoco.MjData(robot.model)
+        self.schedule = schedule_of(robot, preset)
+        # Merged events: (step, control call index or -1, take a sample).
+        events: dict[int, list[int]] = {}
+        for k, step in enumerate(self.schedule.control):
+            events.setdefault(step, [-1, 0])[0] = k
+        for step in self.schedule.sample:
+            events.setdefault(step, [-1, 0])[1] = 1
+        self._events = sorted((step, c, s) for step, (c, s) in events.items())
 
     @property
     def dimension(self) -> int:
+        """The shortest parameter vector that drives every built hinge (a genome's own may
+        be longer: pairs of hinges that were not built drive nothing)."""
         return 2 * (int(self.robot.hinge_param.max()) + 1) if self.robot.model.nu else 0
 
     def evaluate(
         self, params: Sequence[float] | FloatArray, *, start_offset: float = 0.0
     ) -> Evaluation:
         """Forward displacement (m) of the core along +x; ``start_offset`` shifts the start."""
+        return self._run(params, start_offset, None)
+
+    def trajectory(self, params: Sequence[float] | FloatArray) -> FloatArray:
+        """qpos, qvel and the contact count after every block of steps between events, for
+        tests that compare whole trajectories."""
+        states: list[FloatArray] = []
+        self._run(params, 0.0, states)
+        return np.array(states)
+
+    def _run(
+        self,
+        params: Sequence[float] | FloatArray,
+        start_offset: float,
+        states: list[FloatArray] | None,
+    ) -> Evaluation:
         started = time.perf_counter()
         values = np.asarray(params, dtype=np.float64)
-        if values.shape != (self.dimension,):
-            raise ValueError(f"params: expected {self.dimension} values, got {values.shape}")
+        if values.ndim != 1 or values.size < self.dimension or values.size % 2:
+            raise ValueError(
+                f"params: expected an even number of values, at least {self.dimension}, "
+                f"got shape {values.shape}"
+            )
         if self.robot.model.nu == 0:
             return Evaluation(0.0, False, False, time.perf_counter() - started)
         model, data, preset = self.robot.model, self.data, self.preset
@@ -87,20 +140,46 @@ class Simulator:
         mujoco.mj_resetData(model, data)
         data.qpos[:] = self.robot.start_qpos
         data.qpos[0] += start_offset
-        x_start = float(data.qpos[0])
-        nstep = preset.steps_per_control
+        paper = self.robot.model_kind != "v1"
+        if paper:
+            mujoco.mj_forward(model, data)  # as the paper's loop does before its first sample
+        qpos = data.qpos
+        x_start = float(qpos[0])
+        track: list[tuple[float, float]] = [(x_start, float(qpos[1]))]
         ctrl = data.ctrl
         unstable = False
-        for k in range(preset.control_updates):
-            ctrl[:] = table[k]
-            mujoco.mj_step(model, data, nstep)
-            if k % CHECK_EVERY == 0 and not _healthy(data):
+        done = 0
+        for n, (step, call, sample) in enumerate(self._events):
+            if step > done:
+                mujoco.mj_step(model, data, step - done)
+                done = step
+                if states is not None:
+                    states.append(np.concatenate([data.qpos, data.qvel, [data.ncon]]))
+            # After every tenth block of steps (v1: the same checks as ever).
+            if n >= 1 and (n - 1) % CHECK_EVERY == 0 and not _healthy(data):
                 unstable = True
                 break
+            if call >= 0:
+                ctrl[:] = table[call]
+            if sample:
+                track.append((float(qpos[0]), float(qpos[1])))
+        if not unstable and self.schedule.steps > done:
+            mujoco.mj_step(model, data, self.schedule.steps - done)
+            if states is not None:
+                states.append(np.concatenate([data.qpos, data.qvel, [data.ncon]]))
         if not unstable and not _healthy(data):
             unstable = True
-        fitness = 0.0 if unstable else float(data.qpos[0]) - x_start
-        return Evaluation(fitness, unstable, True, time.perf_counter() - started)
+        seconds = time.perf_counter() - started
+        if unstable:
+            return Evaluation(0.0, True, True, seconds, zeroed_by="unstable")
+        displacement = float(qpos[0]) - x_start
+        if not paper:
+            return Evaluation(displacement, False, True, seconds, displacement)
+        track.append((float(qpos[0]), float(qpos[1])))
+        score = paper_score(np.array(track), displacement, float(qpos[2]))
+        return Evaluation(
+            score.fitness, False, True, seconds, displacement, score.outliers, score.zeroed_by
+        )
 
 
 def _healthy(data: mujoco.MjData) -> bool:
@@ -110,7 +189,7 @@ def _healthy(data: mujoco.MjData) -> bool:
     return math.isfinite(speed) and speed < MAX_SPEED
 
 
-def simulator_for(body: Body, preset: PhysicsPreset, terrain: Terrain | None = None) -> Simulator:
+def simulator_for(body: Body, preset: PhysicsPreset, terrain: Ground | None = None) -> Simulator:
     return Simulator(robot=compile_robot(body, preset, terrain), preset=preset)
 
 
@@ -119,7 +198,7 @@ def evaluate_genome(
     preset: PhysicsPreset,
     *,
     params: Sequence[float] | None = None,
-    terrain: Terrain | None = None,
+    terrain: Ground | None = None,
 ) -> Evaluation:
     """One trial of a genome with its own parameters (or ``params`` in their place)."""
     body = develop(genome)

@@ -14,7 +14,8 @@ import time
 from dataclasses import dataclass
 
 import robot
-from worker.learning import LearningSettings, learn
+from worker.learnable import learn_built
+from worker.learning import LearningSettings
 from worker.presets import get_preset
 from worker.simulation import simulator_for
 
@@ -27,6 +28,7 @@ class TaskRequest:
     duration: float
     learning_budget: int
     seed: int
+    terrain: str = "rough"
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,6 +45,7 @@ class TaskResult:
     node: str
     failed: bool = False
     error: str | None = None
+    sample_zeroed_by: tuple[str | None, ...] = ()
 
 
 def unsimulated_result(
@@ -75,24 +78,27 @@ def run_task(request: TaskRequest) -> TaskResult:
     try:
         genome = robot.loads(request.genome)
         preset = get_preset(request.physics).with_duration(request.duration)
+        preset = preset.with_terrain(request.terrain)
         settings = LearningSettings(budget=request.learning_budget)
         body = robot.develop(genome)
     except ValueError as error:  # GenomeError is a ValueError
         return failed_result(request, str(error), time.perf_counter() - started)
     x0 = robot.parameters(genome)
-    if not x0:
-        # No hinge: nothing can move, so no simulation; the evaluations still count.
+    if body.hinge_count == 0:
+        # No hinge built: nothing can move, so no simulation; the evaluations still count.
         return unsimulated_result(request, wall_seconds=time.perf_counter() - started)
     sim = simulator_for(body, preset)
     unstable = 0
+    zeroed: list[str | None] = []
 
     def objective(params: object) -> float:
         nonlocal unstable
         outcome = sim.evaluate(params)  # type: ignore[arg-type]
         unstable += outcome.unstable
+        zeroed.append(outcome.zeroed_by)
         return outcome.fitness
 
-    result = learn(objective, x0, settings=settings, seed=request.seed)
+    result = learn_built(objective, x0, robot=sim.robot, settings=settings, seed=request.seed)
     return TaskResult(
         robot_id=request.robot_id,
         fitness=result.best_fitness,
@@ -104,4 +110,5 @@ def run_task(request: TaskRequest) -> TaskResult:
         optimizer_seconds=result.optimizer_seconds,
         wall_seconds=time.perf_counter() - started,
         node=socket.gethostname(),
+        sample_zeroed_by=tuple(zeroed) if len(zeroed) == len(result.samples) else (),
     )

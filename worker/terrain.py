@@ -1,19 +1,32 @@
-"""The rough corridor every robot walks: a fixed, seeded noise height map.
+"""The ground every robot walks: the paper's own height fields, and robofarm's first one.
 
-It follows the paper's code: a 100 x 100 grid over 20 m x 20 m, heights from 10-octave
-gradient (Perlin) noise sampled every 0.6 noise units and scaled by 0.3 m, two grid lines
-raised to 0.6 m as corridor walls about 6 m apart along the direction of travel (+x), the
-last tenth of the track flat. The map is a pure function of its settings, computed once per
-process and cached, so every evaluation of every robot sees the same ground.
+``paper_terrain("rough")`` is the paper's ``thin_crater((10, 10), 0.3, 0, 0.1)``
+(``ci_group/terrains.py:134-197``) and ``paper_terrain("flat")`` its ``flat_thin()``
+(``:34-53``), placed as the paper's scene places them. The paper hands pyrr's (x, y, z, w)
+identity quaternion to MuJoCo, which reads (w, x, y, z): its terrain and its robot are both
+turned 180 degrees about z. robofarm keeps its robot unturned, facing +x, so it turns the
+ground instead: robofarm's x is the paper's world +y (the axis of its fitness) and robofarm's
+y the paper's -x. Under that map every height-field point lands where the paper has it, and
+the robot starts where the paper's does, at the origin, over the flat tenth of the track.
+The heights are the paper's values, written into the compiled model as the paper writes them
+(raw, so negative heights stay; ``MjSpec`` would normalise them to [0, 1]).
+
+``make_terrain`` is robofarm's first corridor (its own seeded noise, the flat part at the
+far end, the start at x = -9), kept for the ``paper-v1`` and ``fast-v1`` physics.
+Each map is a pure function of its settings, computed once per process and cached.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+
+from worker.perlin import pnoise2
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -125,3 +138,75 @@ def make_terrain(settings: TerrainSettings = TerrainSettings()) -> Terrain:
         heights[row, :] = settings.wall_height
     heights.setflags(write=False)
     return Terrain(settings=settings, heights=heights)
+
+
+TerrainKind = Literal["rough", "flat"]
+TERRAINS: tuple[str, ...] = ("rough", "flat")
+
+
+@dataclass(frozen=True, slots=True)
+class HeightField:
+    """A height field as MuJoCo holds it, and where its geom sits in robofarm's frame.
+
+    ``elevation`` is ``hfield_data`` (rows along the field's local y, columns along its
+    local x); a point's height in metres is ``elevation * scale``. ``yaw`` turns the geom
+    about z. ``start_ground`` is the height under the robot's start (the origin).
+    """
+
+    name: str
+    elevation: FloatArray
+    half_x: float
+    half_y: float
+    scale: float
+    base: float
+    pos: tuple[float, float]
+    yaw: float
+
+    @property
+    def heights(self) -> FloatArray:
+        out: FloatArray = self.elevation * self.scale
+        return out
+
+    @property
+    def size(self) -> tuple[float, float, float, float]:
+        return (self.half_x, self.half_y, self.scale, self.base)
+
+    @property
+    def quat(self) -> tuple[float, float, float, float]:
+        return (math.cos(self.yaw / 2), 0.0, 0.0, math.sin(self.yaw / 2))
+
+
+def _thin_crater_heights(half: float, ruggedness: float, granularity: float) -> FloatArray:
+    """The paper's ``thin_crater`` heightmap, indexed [i][j] as its code builds it."""
+    n = int(100 * half * granularity)
+    i, j = np.meshgrid(
+        np.arange(n, dtype=np.float64), np.arange(n, dtype=np.float64), indexing="ij"
+    )
+    # rugged_heightmap: pnoise2(x / edges * C1 * size * density, y / ..., 10 octaves) where
+    # np.fromfunction hands its lambda (y, x) = (i, j): the same float64 arithmetic, in order.
+    rugged = pnoise2(j / n * 4.0 * half * 1.5, i / n * 4.0 * half * 1.5, 10)
+    heights: FloatArray = (ruggedness * rugged + 0.0) / (ruggedness + 0.0)
+    heights[:, j[0] > n * 0.9] = 0.0  # the flat tenth: index j > 90
+    wanted = 3.0  # the corridor's width between the walls
+    for wall in (n / 2 - (wanted / 2) / half * n, n / 2 + (wanted / 2) / half * n):
+        heights[i[:, 0] == wall, :] = 2.0
+    return heights
+
+
+@lru_cache(maxsize=4)
+def paper_terrain(kind: TerrainKind = "rough") -> HeightField:
+    """The paper's rough corridor or its flat strip, in robofarm's frame."""
+    if kind == "rough":
+        heights = _thin_crater_heights(10.0, 0.3, 0.1)
+        # _set_heightmap_values: hfield_data[y * len(heights) + x] = heights[x][y]
+        elevation = np.ascontiguousarray(heights.T.astype(np.float32).astype(np.float64))
+        # The geom sits at the paper's (0, size_y - 1) = (0, 9) turned 180 degrees; in
+        # robofarm's frame that is (9, 0), turned +90 degrees.
+        field = HeightField("rough", elevation, 10.0, 10.0, 0.3, 0.1, (9.0, 0.0), math.pi / 2)
+    elif kind == "flat":
+        elevation = np.zeros((10, 10))
+        field = HeightField("flat", elevation, 3.0, 20.0, 1.0, 0.1, (19.0, 0.0), math.pi / 2)
+    else:
+        raise ValueError(f"terrain: must be one of {', '.join(TERRAINS)}, got {kind!r}")
+    field.elevation.setflags(write=False)
+    return field

@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 from robofarm.fidelity import sample_robots
 from robot import develop
 from worker import collision
-from worker.presets import FAST, PAPER, PhysicsPreset
-from worker.simulation import Simulator, control_table, simulator_for
+from worker.presets import FAST, FAST_V1, PAPER, PAPER_V1, PhysicsPreset
+from worker.simulation import Simulator, simulator_for
 from worker.terrain import TerrainSettings, make_terrain
 
 
@@ -37,21 +37,19 @@ def test_the_filter_is_built_and_active_here() -> None:
 
 
 def _trajectory(sim: Simulator, params: tuple[float, ...]) -> np.ndarray:
-    model, data, preset = sim.robot.model, sim.data, sim.preset
-    table = control_table(sim.robot, np.asarray(params), preset)
-    mujoco.mj_resetData(model, data)
-    data.qpos[:] = sim.robot.start_qpos
-    states = []
-    for k in range(preset.control_updates):
-        data.ctrl[:] = table[k]
-        mujoco.mj_step(model, data, preset.steps_per_control)
-        states.append(np.concatenate([data.qpos, data.qvel, [data.ncon]]))
-    return np.array(states)
+    return sim.trajectory(params)
 
 
 @pytest.mark.parametrize(
     ("preset", "seed"),
-    [(FAST.with_duration(4.0), 0), (FAST.with_duration(4.0), 3), (PAPER.with_duration(2.0), 5)],
+    [
+        (FAST.with_duration(4.0), 0),
+        (FAST.with_duration(4.0), 3),
+        (PAPER.with_duration(2.0), 5),
+        (FAST.with_duration(3.0).with_terrain("flat"), 1),
+        (FAST_V1.with_duration(4.0), 0),
+        (PAPER_V1.with_duration(2.0), 5),
+    ],
 )
 def test_trajectories_are_bit_for_bit_those_of_stock_mujoco(
     preset: PhysicsPreset, seed: int

@@ -1,4 +1,6 @@
-"""The MuJoCo model, built with MjSpec, checked against the module geometry of DESIGN.md."""
+"""The v1 model (robofarm's first, kept for runs recorded with it), built with MjSpec.
+
+The paper's model is tested in ``test_paper_model.py``."""
 
 import mujoco
 import numpy as np
@@ -8,7 +10,8 @@ import robot
 from robot import Brick, Core, Genome, Hinge
 from worker import geometry as geo
 from worker.model import build_spec, compile_robot, mjcf
-from worker.presets import FAST, PAPER
+from worker.presets import FAST_V1 as FAST
+from worker.presets import PAPER_V1 as PAPER
 from worker.terrain import TerrainSettings, make_terrain
 
 HINGE_MASS = geo.HINGE_FRAME_MASS + geo.SERVO1_MASS + geo.SERVO2_MASS

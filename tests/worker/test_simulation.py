@@ -8,7 +8,7 @@ import pytest
 
 import robot
 from robot import Brick, Core, Genome, Hinge
-from worker.presets import FAST, PAPER, PhysicsPreset, get_preset
+from worker.presets import FAST, PAPER, PAPER_V1, PhysicsPreset, get_preset
 from worker.simulation import control_table, evaluate_genome, simulator_for
 
 SHORT = FAST.with_duration(2.0)
@@ -66,14 +66,15 @@ def test_fitness_is_forward_displacement_of_the_core() -> None:
     genome = _genome(2)
     sim = simulator_for(robot.develop(genome), SHORT)
     result = sim.evaluate(robot.parameters(genome))
-    assert result.fitness == pytest.approx(sim.data.qpos[0] - sim.robot.start_qpos[0])
+    assert result.displacement == pytest.approx(sim.data.qpos[0] - sim.robot.start_qpos[0])
+    assert result.fitness == (0.0 if result.zeroed_by else result.displacement)
 
 
-def test_control_table_is_the_clipped_sine_at_20_hz() -> None:
+def test_v1_control_table_is_the_clipped_sine_at_20_hz_from_zero() -> None:
     genome = Genome(core=Core(front=Hinge(), sides=Hinge()), mirror_phase="opposite")
-    sim = simulator_for(robot.develop(genome), PAPER)
+    sim = simulator_for(robot.develop(genome), PAPER_V1)
     params = np.array([1.0, 0.25, 0.5, 0.0])
-    table = control_table(sim.robot, params, PAPER)
+    table = control_table(sim.robot, params, PAPER_V1)
     assert table.shape == (600, 3)
     t = np.arange(600) / 20.0
     np.testing.assert_allclose(
