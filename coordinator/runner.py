@@ -258,6 +258,7 @@ class Coordinator:
                 robot_id=r.robot_id,
                 genome=r.genome,
                 physics=config.physics,
+                terrain=config.terrain,
                 duration=config.duration,
                 learning_budget=config.learning_budget,
                 seed=evolution.learning_seed(generation, index_of[r.robot_id]),
@@ -476,4 +477,5 @@ def _row(result: TaskResult) -> db.RobotResult:
         node=result.node,
         failed=result.failed,
         error=result.error,
+        sample_zeroed_by=list(result.sample_zeroed_by),
     )

@@ -626,10 +626,24 @@ def _result_values(result: RobotResult, now: datetime) -> dict[str, Any]:
     }
 
 
+ZEROED_BY = ("outliers", "fall", "unstable")
+
+
 def _sample_rows(run_id: int, robot_id: int, result: RobotResult) -> list[dict[str, Any]]:
     samples = result.samples
     if isinstance(samples, str | bytes) or not isinstance(samples, Sequence):
         raise ValueError(f"result.samples: expected a sequence, got {type(samples).__name__}")
+    zeroed = tuple(result.sample_zeroed_by)
+    if zeroed and len(zeroed) != len(samples):
+        raise ValueError(
+            f"result.sample_zeroed_by: expected one entry per sample ({len(samples)}), "
+            f"got {len(zeroed)}"
+        )
+    for idx, rule in enumerate(zeroed):
+        if rule is not None and rule not in ZEROED_BY:
+            raise ValueError(
+                f"result.sample_zeroed_by[{idx}]: must be None or one of {', '.join(ZEROED_BY)}"
+            )
     rows = []
     for idx, sample in enumerate(samples):
         if not isinstance(sample, Sequence) or len(sample) != 2:
@@ -642,6 +656,7 @@ def _sample_rows(run_id: int, robot_id: int, result: RobotResult) -> list[dict[s
                 "idx": idx,
                 "params": _floats(f"result.samples[{idx}].params", params),
                 "fitness": _float(f"result.samples[{idx}].fitness", fitness),
+                "zeroed_by": zeroed[idx] if zeroed else None,
             }
         )
     return rows

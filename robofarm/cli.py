@@ -141,6 +141,10 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     preset = get_preset(args.preset)
     if args.duration is not None:
         preset = preset.with_duration(args.duration)
+    if args.terrain is not None:
+        if preset.model == "v1" and args.terrain != "rough":
+            raise UsageError(f"--terrain: {preset.name} has only its rough corridor")
+        preset = preset.with_terrain(args.terrain)
     params = None
     if args.params is not None:
         params = read_params(args.params, len(robot.parameters(genome)))
@@ -423,6 +427,12 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--learn", type=_positive_int, default=1, help="BO samples (1 = no learning)")
     ev.add_argument("--seed", type=_seed, default=0, help="seed of the learner")
     ev.add_argument("--duration", type=_positive_float, help="simulated seconds (default 30)")
+    ev.add_argument(
+        "--terrain",
+        choices=["rough", "flat"],
+        help="the paper's rough corridor (default) or its flat strip, where a 30-s walk is "
+        "far less chaotic",
+    )
     ev.add_argument(
         "--params",
         help="controller parameters instead of the genome's own: a JSON list or a file of one "
