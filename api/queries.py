@@ -57,6 +57,7 @@ def progress(session: Session, run: db.RunRow) -> RunProgress:
         "fraction_done": min(1.0, live / maximum),
         "best_so_far": max(best) if best else None,
         "diversity": None if diversity is None else diversity[1],
+        "diversity_paper": None if diversity is None else diversity[2],
         "diversity_generation": None if diversity is None else diversity[0],
         "robots_done": back,
         "robots_failed": int(robots["failed"]),
@@ -130,18 +131,22 @@ def robot_mjcf(run: db.RunRow, row: db.RobotRow) -> str:
     return mjcf(robot.develop(robot.loads(row.genome)), get_preset(config.physics))
 
 
-def _latest_diversity(session: Session, run_id: int) -> tuple[int, float] | None:
-    """(generation, diversity) of the newest generation whose diversity is written: it is
-    computed off the coordinator's path, so it may lag a generation behind."""
+def _latest_diversity(session: Session, run_id: int) -> tuple[int, float, float | None] | None:
+    """(generation, zss diversity, paper diversity) of the newest generation whose
+    diversity is written: it is computed off the coordinator's path, so it may lag a
+    generation behind. Both measures are written together; the paper's is None only for a
+    generation recorded before it was stored."""
+    stat = db.GenerationStat
     row = session.execute(
-        select(db.GenerationStat.generation, db.GenerationStat.diversity)
-        .where(db.GenerationStat.run_id == run_id, db.GenerationStat.diversity.is_not(None))
-        .order_by(db.GenerationStat.generation.desc())
+        select(stat.generation, stat.diversity, stat.diversity_paper)
+        .where(stat.run_id == run_id, stat.diversity.is_not(None))
+        .order_by(stat.generation.desc())
         .limit(1)
     ).one_or_none()
     if row is None or row.diversity is None:
         return None
-    return int(row.generation), float(row.diversity)
+    paper = None if row.diversity_paper is None else float(row.diversity_paper)
+    return int(row.generation), float(row.diversity), paper
 
 
 def _best_so_far(session: Session, run_id: int, generation: int) -> float | None:

@@ -86,8 +86,17 @@ class RunProgress(RunDetail):
     )
     fraction_done: float = Field(ge=0.0, le=1.0, description="live_evaluations / max")
     best_so_far: float | None = Field(description="best fitness of any robot evaluated so far")
-    diversity: float | None = Field(description="mean tree edit distance, latest generation")
-    diversity_generation: int | None = Field(description="the generation that diversity is of")
+    diversity: float | None = Field(
+        description="mean pairwise tree edit distance (zss: Zhang-Shasha, unit costs) of the "
+        "latest generation whose diversity is written"
+    )
+    diversity_paper: float | None = Field(
+        description="the same generation's mean pairwise tree edit distance as the paper "
+        "computes it (top-down); null for generations recorded before it was stored"
+    )
+    diversity_generation: int | None = Field(
+        description="the generation that diversity and diversity_paper are of"
+    )
     robots_done: int = Field(description="robots of the current generation with a result")
     robots_failed: int = Field(description="of those, the ones whose evaluation failed")
     robots_total: int = Field(description="robots the current generation evaluates")
@@ -95,7 +104,8 @@ class RunProgress(RunDetail):
 
 class GenerationPublic(BaseModel):
     """One completed generation's population statistics: plot best, mean and best_so_far
-    against ``generation`` or ``evaluations``, and ``diversity`` against either."""
+    against ``generation`` or ``evaluations``, and ``diversity`` (zss) and
+    ``diversity_paper`` (the paper's top-down tree edit distance) against either."""
 
     model_config = ConfigDict(from_attributes=True)
 
@@ -104,7 +114,15 @@ class GenerationPublic(BaseModel):
     mean: float
     std: float
     best_so_far: float
-    diversity: float | None = Field(description="null until computed (just after the rest)")
+    diversity: float | None = Field(
+        description="mean pairwise tree edit distance (zss: Zhang-Shasha, unit costs) of the "
+        "population's genome trees; null until computed (just after the rest)"
+    )
+    diversity_paper: float | None = Field(
+        description="mean pairwise tree edit distance as the paper computes it (top-down: "
+        "whole subtrees inserted or deleted), the measure of its figures; null until "
+        "computed, and for generations recorded before it was stored"
+    )
     evaluations: int = Field(description="function evaluations once this generation was done")
     wall_seconds: float
     created_at: datetime

@@ -39,11 +39,15 @@ function drawCharts(gens) {
     { ...fitness((g) => g.generation), xLabel: "generation", integerX: true });
   lineChart($("chart-fitness-evaluations"),
     { ...fitness((g) => g.evaluations), xLabel: "function evaluations", integerX: true });
-  const diverse = gens.filter((g) => g.diversity !== null);
+  // Two measures of the same populations: zss (Zhang-Shasha, unit costs) and the paper's
+  // top-down distance, which its figures report; generations recorded before the paper's
+  // was stored have only the first.
+  const measure = (key, label) => ({ key, label,
+    points: gens.filter((g) => g[key] !== null).map((g) => [g.generation, g[key]]) });
   lineChart($("chart-diversity"), {
-    series: [{ key: "diversity", label: "mean tree edit distance",
-      points: diverse.map((g) => [g.generation, g.diversity]) }],
-    xLabel: "generation", yLabel: "mean TED", integerX: true,
+    series: [measure("diversity", "tree edit distance (zss)"),
+      measure("diversity_paper", "paper's top-down TED")],
+    xLabel: "generation", yLabel: "mean pairwise TED", integerX: true,
   });
 }
 
@@ -85,13 +89,14 @@ function facts(p) {
   const current = ACTIVE.has(p.status)
     ? `${p.robots_done} / ${p.robots_total}${p.robots_failed ? ` (${p.robots_failed} failed)` : ""}`
     : null;
+  const paperTed = p.diversity_paper === null ? "–" : p.diversity_paper.toFixed(2);
   return [
     ["status", p.status], ["seed", p.seed], ["budget", budget],
     ["population", `${c.population_size} + ${c.offspring_size}`],
     ["selection", c.survivor_selection], ["learning", `${c.learning_budget} samples`],
     ["physics", `${c.physics}, ${c.duration} s`],
-    ["diversity",
-      p.diversity === null ? "–" : `${p.diversity.toFixed(2)} (gen ${p.diversity_generation})`],
+    ["diversity", p.diversity === null ? "–"
+      : `zss ${p.diversity.toFixed(2)}, paper ${paperTed} (gen ${p.diversity_generation})`],
     [`gen ${p.current_generation} robots`, current], ["coordinator", p.coordinator],
     ["created", new Date(p.created_at).toLocaleString()], ["error", p.error],
   ].filter(([, v]) => v !== null && v !== undefined);

@@ -283,10 +283,15 @@ def test_a_finished_run_shows_its_curves_and_best_genomes(
     expect(page.get_by_test_id("chart-fitness-evaluations").get_by_test_id("x-label")).to_have_text(
         "function evaluations"
     )
-    diversity = _points(page, "chart-diversity", "diversity")
-    assert len(diversity) == len([g for g in generations if g["diversity"] is not None]) == 3
-    expect(page.get_by_test_id("chart-diversity").get_by_test_id("legend")).to_contain_text(
-        "tree edit distance"
+    for key in ("diversity", "diversity_paper"):  # both measures, one line each
+        points = _points(page, "chart-diversity", key)
+        assert len(points) == len([g for g in generations if g[key] is not None]) == 3, key
+    legend = page.get_by_test_id("chart-diversity").get_by_test_id("legend")
+    expect(legend).to_contain_text("tree edit distance (zss)")
+    expect(legend).to_contain_text("paper's top-down TED")
+    progress = live.get(f"/runs/{live.run_id}")
+    expect(page.locator('[data-fact="diversity"]')).to_have_text(
+        f"zss {progress['diversity']:.2f}, paper {progress['diversity_paper']:.2f} (gen 2)"
     )
     expect(page.get_by_test_id("cancel-run")).to_be_hidden()  # a finished run has ended
 

@@ -10,6 +10,7 @@ from datetime import datetime
 from typing import Any, get_args
 
 from fastapi.testclient import TestClient
+from sqlalchemy import update
 
 import db
 import robot
@@ -94,6 +95,7 @@ def test_progress_curves_and_best_robots_of_a_finished_run_are_the_databases(
     assert progress["fraction_done"] == 1.0
     assert progress["best_so_far"] == stats[-1].best_so_far
     assert progress["diversity"] == stats[-1].diversity and progress["diversity_generation"] == 2
+    assert progress["diversity_paper"] == stats[-1].diversity_paper is not None
     assert progress["robots_done"] == progress["robots_total"] == counts["robots"]["total"] == 4
     assert progress["robots_failed"] == counts["robots"]["failed"] == 0
     assert datetime.fromisoformat(progress["finished_at"]) == run.finished_at
@@ -103,9 +105,12 @@ def test_progress_curves_and_best_robots_of_a_finished_run_are_the_databases(
     assert [g["evaluations"] for g in generations] == [
         config.evaluations_after(g) for g in (0, 1, 2)
     ]
-    assert all(g["diversity"] is not None for g in generations)  # every generation complete
+    # every generation complete, with both measures
+    assert all(g["diversity"] is not None for g in generations)
+    assert all(g["diversity_paper"] is not None for g in generations)
+    fields = ("best", "mean", "std", "best_so_far", "diversity", "diversity_paper", "wall_seconds")
     for answer, row in zip(generations, stats, strict=True):
-        for field in ("best", "mean", "std", "best_so_far", "diversity", "wall_seconds"):
+        for field in fields:
             assert answer[field] == getattr(row, field), field
         assert datetime.fromisoformat(answer["created_at"]) == row.created_at
 
@@ -124,6 +129,20 @@ def test_progress_curves_and_best_robots_of_a_finished_run_are_the_databases(
         physics = get_preset(config.physics).with_duration(config.duration)
         assert evaluate_genome(learned, physics).fitness == answer["fitness"]
     assert len(client.get(f"/runs/{run_id}/best").json()) == 10  # 12 robots, default 10
+
+    # A generation recorded before the paper's measure was stored (revision 0002) has the
+    # zss measure only: the API says so with a null instead of hiding the generation.
+    with sessions() as session:
+        session.execute(
+            update(db.GenerationStat)
+            .where(db.GenerationStat.run_id == run_id, db.GenerationStat.generation == 2)
+            .values(diversity_paper=None)
+        )
+        session.commit()
+    progress = client.get(f"/runs/{run_id}").json()
+    assert progress["diversity"] == stats[-1].diversity and progress["diversity_paper"] is None
+    after = client.get(f"/runs/{run_id}/generations").json()
+    assert [g["diversity_paper"] is None for g in after] == [False, False, True]
 
 
 class _Stalls:
@@ -185,6 +204,7 @@ def test_progress_mid_generation_then_cancel_stops_the_coordinator(
     fitness = [gen0.best_so_far, *(r.fitness for r in back if r.fitness is not None)]
     assert progress["best_so_far"] == max(fitness)
     assert progress["diversity"] == gen0.diversity
+    assert progress["diversity_paper"] == gen0.diversity_paper
 
     cancelled = client.post(f"/runs/{run_id}/cancel")
     assert cancelled.status_code == 200 and cancelled.json()["status"] == "cancelled"
