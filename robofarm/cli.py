@@ -169,6 +169,28 @@ def _bench_farm(*, quick: bool, seed: int) -> dict[str, object]:
     return bench_farm(quick=quick, seed=seed)
 
 
+def _bench_reference(which: str, args: argparse.Namespace) -> dict[str, object]:
+    """The ``paper`` model or its scores against the paper's code (``--reference``)."""
+    from pathlib import Path
+
+    reference = Path(args.reference)
+    tool = reference / ("paper-model" if which == "model" else "paper-eval")
+    if not tool.exists():
+        raise UsageError(f"--reference: {reference} has no {tool.name} (the paper reference)")
+    if len(args.genomes) < 3:
+        raise UsageError(f"genomes: {which} needs at least 3 genome files")
+    for path in args.genomes:
+        read_genome(path)  # a bad genome is exit 2 before minutes of simulation
+    genomes = [Path(p) for p in args.genomes]
+    if which == "model":
+        from robofarm.modelcheck import bench_reference_model
+
+        return bench_reference_model(genomes, reference=reference)
+    from robofarm.paperfidelity import compare
+
+    return compare(genomes, reference=reference, duration=args.duration)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from robofarm import benchmarks
 
@@ -181,6 +203,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
         "diversity": lambda: benchmarks.bench_diversity(seed=args.seed),
         "coordinator": lambda: benchmarks.bench_coordinator(quick=args.quick, seed=args.seed),
         "farm": lambda: _bench_farm(quick=args.quick, seed=args.seed),
+        "model": lambda: _bench_reference("model", args),
+        "paper": lambda: _bench_reference("paper", args),
     }
     report = runners[args.which]()
     if args.json:
@@ -545,7 +569,21 @@ def build_parser() -> argparse.ArgumentParser:
 
     bench = sub.add_parser("bench", help="benchmarks (print JSON)")
     bench.add_argument(
-        "which", choices=["sim", "fidelity", "learn", "diversity", "coordinator", "farm"]
+        "which",
+        choices=["sim", "fidelity", "learn", "diversity", "coordinator", "farm", "model", "paper"],
+    )
+    bench.add_argument(
+        "genomes",
+        nargs="*",
+        help="model, paper: genome files to check against the paper's own code",
+    )
+    bench.add_argument(
+        "--reference",
+        default="../shared/reference",
+        help="model, paper: the paper reference harness (its paper-model and paper-eval)",
+    )
+    bench.add_argument(
+        "--duration", type=_positive_float, help="paper: simulated seconds (default 30)"
     )
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=5)

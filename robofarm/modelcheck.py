@@ -12,6 +12,8 @@ them as JSON with the worst case over all robots.
 from __future__ import annotations
 
 import json
+import subprocess
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -135,3 +137,27 @@ def bench_model(
     worst = {k: max(float(r[k]) for r in rows) for k in keys}
     worst["unmatched_joints"] = max(int(r["unmatched_joints"]) for r in rows)
     return {"robots": len(rows), "physics": physics, "worst": worst, "per_robot": rows}
+
+
+def bench_reference_model(
+    genomes: list[Path], *, reference: Path, physics: str = "paper"
+) -> dict[str, Any]:
+    """Run the reference's ``paper-model`` on every genome, then :func:`bench_model`."""
+    with tempfile.TemporaryDirectory() as tmp:
+        dumps = []
+        for n, genome in enumerate(genomes):
+            out = Path(tmp) / f"{n}.json"
+            text = subprocess.run(
+                [str(reference / "paper-model"), str(genome)],
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
+            out.write_text(text, encoding="utf-8")
+            dumps.append(out)
+        report = bench_model(dumps, genomes, physics)
+    report["per_robot"] = [
+        {k: v for k, v in row.items() if k in ("genome", "joints", "total_mass")}
+        for row in report["per_robot"]
+    ]
+    return report

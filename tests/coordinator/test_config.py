@@ -13,19 +13,37 @@ def test_paper_defaults_match_design() -> None:
 
 
 def test_evaluation_budget_gives_the_papers_generation_counts() -> None:
+    # main.py:308 and :107-117: int(1e6 / (30 x 200)) = 166, generations 0..166
     learning = build_config()
-    assert learning.last_generation == 165  # 166 generations counting the initial one
-    assert learning.evaluations_after(165) == 166 * 30 * 200
+    assert learning.budget_rule == "paper"
+    assert learning.last_generation == 166  # 167 populations counting the initial one
+    assert learning.evaluations_after(166) == 167 * 30 * 200 == 1_002_000
     no_learning = build_config(overrides={"learning_budget": 1})
+    assert no_learning.last_generation == 5000
+
+
+def test_strict_budget_rule_of_runs_recorded_before_stops_within_the_budget() -> None:
+    learning = build_config(overrides={"budget_rule": "strict"})
+    assert learning.last_generation == 165
+    assert learning.evaluations_after(165) == 166 * 30 * 200
+    no_learning = build_config(overrides={"budget_rule": "strict", "learning_budget": 1})
     assert no_learning.last_generation == 4999
     assert no_learning.evaluations_after(4999) == 1_000_000
+
+
+def test_terrain_is_a_physics_option_and_v1_has_only_its_corridor() -> None:
+    assert build_config(overrides={"terrain": "flat"}).terrain == "flat"
+    with pytest.raises(ConfigError, match="terrain"):
+        build_config(overrides={"physics": "paper-v1", "terrain": "flat"})
+    with pytest.raises(ConfigError, match="terrain"):
+        build_config(overrides={"terrain": "ice"})
 
 
 def test_generations_budget_and_the_tighter_of_two() -> None:
     c = build_config(overrides={"generations": 10, "max_evaluations": None})
     assert c.last_generation == 10
     both = build_config(overrides={"generations": 500})
-    assert both.last_generation == 165
+    assert both.last_generation == 166
 
 
 def test_quick_preset_is_small_and_overridable_key_by_key() -> None:
