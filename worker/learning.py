@@ -1,70 +1,84 @@
-"""Per-robot Bayesian optimisation of controller parameters (scikit-optimize).
+"""Per-robot Bayesian optimisation of controller parameters, configured as the paper's.
 
 Every newborn robot tunes its (amplitude, phase) pairs, all in [0, 1], with a small
 budget of objective evaluations (30 in de Bruin et al.); its fitness is the best sample.
-The configuration follows the paper: a noise-free Gaussian process with a Matérn 5/2
-kernel whose length scale is fixed at 0.2, and the upper confidence bound with kappa 3 as
-acquisition. skopt minimises, so it is given the *negated* fitness and ``acq_func="LCB"``:
-``LCB(-f) = -(mu_f + kappa * sigma_f) = -UCB(f)``.
+The first sample is the robot's own (inherited) parameters, every later one a suggestion.
+The paper drives bayes_opt 1.4.3 (``evolve_and_learn/main.py:196-245``, ``config.py``);
+each suggestion here does what that code does, in this order:
 
-Why this exact set of classes
+1. Fit a Gaussian process to every sample so far: scikit-learn's regressor with a Matérn
+   nu = 5/2 kernel whose single (isotropic) length scale starts at 0.2 and is fitted by
+   marginal likelihood within [0.19, 0.21] (L-BFGS-B from 0.2 and from 5 random
+   log-uniform restarts), ``alpha = 1e-100`` on the diagonal and ``normalize_y=True``
+   (targets standardised; a zero spread counts as 1, so motionless robots are safe).
+2. Maximise UCB = mean + 3 std as bayes_opt's ``acq_max``: the best of 10,000 uniform
+   random points, then L-BFGS-B within the bounds from 10 further uniform random starts;
+   a start's optimum replaces the best when the run succeeded and its value is at least
+   as high; the winner is clipped into the bounds.
+3. Try 10,000 Gaussian steps (sigma 0.001) around the best sample so far (the latest of
+   equal fitnesses, as the paper's ``>=`` keeps it) and take the step with the highest
+   UCB if it beats the suggestion's.
+
+Why not skopt's ``Optimizer``
 -----------------------------
-With scikit-optimize 0.10.2 and scikit-learn 1.9 only skopt's own
-``skopt.learning.GaussianProcessRegressor`` combined with skopt's own
-``skopt.learning.gaussian_process.kernels.Matern`` supports skopt's L-BFGS acquisition
-optimiser: scikit-learn's regressor rejects ``predict(..., return_mean_grad=True)``
-(TypeError) and scikit-learn's Matern has no ``gradient_x`` (AttributeError).  With the
-``"sampling"`` optimiser used here every pairing happens to run, but pinning the working
-pair keeps the option of switching back, and skopt's regressor relies on private
-scikit-learn attributes, so ``tests/worker/test_learning.py`` runs ``learn`` end to end
-with these classes and exercises their gradient interface.
+scikit-optimize is the project's BO library, and what this module takes from it is its
+Gaussian process: ``skopt.learning.GaussianProcessRegressor`` with skopt's ``Matern``,
+whose ``fit`` is scikit-learn's marginal-likelihood fit, exactly the one bayes_opt runs.
+skopt's ``Optimizer`` itself cannot be configured as the paper: its ``"lbfgs"``
+acquisition optimiser starts L-BFGS from the best sampled points (not from 10 random
+ones), works in its own transformed space, and has no place for step 3; it also draws
+its candidates in pure Python (``Space.rvs``/``transform``: 42 ms per sample for 10,000
+points in 20 dimensions, measured), a quarter of the whole 5 % budget below.  So the
+acquisition is maximised here with scipy's L-BFGS-B on a vectorised posterior.
 
-Why ``normalize_y=True`` and no ConstantKernel
----------------------------------------------
-The GP prior has unit variance while fitness is a speed whose scale depends on the
-simulation (and is often exactly 0).  Without standardising the targets, ``kappa * sigma``
-(about 3) would dwarf every difference in the mean and UCB would degenerate into pure
-variance seeking; a fixed ConstantKernel would only hard-code one guess of the fitness
-scale.  Standardising makes the acquisition invariant to the fitness unit; it is also
-what the ``bayes_opt`` library's GP does by default.  Zero-variance targets (all robots
-motionless) are safe: scikit-learn replaces a zero standard deviation by 1.  The kernel
-has no free hyperparameter and the regressor is built with ``optimizer=None``, so no
-marginal-likelihood optimisation ever runs when skopt refits the GP on each ``tell``.
+Why an analytic gradient and a vectorised posterior
+---------------------------------------------------
+bayes_opt evaluates the acquisition through ``gp.predict`` and lets L-BFGS-B take
+finite differences, i.e. d + 1 predictions per gradient, each with scikit-learn's input
+checking: 0.07-0.5 s per suggestion in 20 dimensions (measured in the reference venv),
+and the paper's 10,000 steps of 3. add one ``predict`` call each.  Here the posterior
+is computed from the fitted regressor's Cholesky factor ``L_`` and weights ``alpha_``:
+one matrix product and one triangular solve for all 10,000 candidates at once, and for
+L-BFGS-B the exact gradient of UCB (Matérn 5/2 is twice differentiable, so the gradient
+exists everywhere; ``std``'s gradient is taken as 0 where the variance vanishes, at the
+samples themselves), so each L-BFGS-B step costs one evaluation instead of d + 1.
+``tests/worker/test_learning.py`` checks the posterior against ``predict`` and the
+gradient against finite differences.
 
-Why random-candidate acquisition and its size
----------------------------------------------
-skopt's default acquisition optimiser (10,000 sampled points, then L-BFGS from the best
-5) costs about 67 ms per sample in 20 dimensions over 30 samples.  With
-``acq_optimizer="sampling"`` the acquisition is evaluated on ``n_candidates`` fresh
-uniform points per step.  Most of that cost is skopt's pure-Python ``Space.rvs`` and
-``Space.transform`` of the candidates (GP fit and prediction are under a tenth), so it
-grows linearly with ``n_candidates * dims``; building the optimizer adds about 20 ms per
-run (scipy distributions frozen per dimension), i.e. 0.7 ms per sample.  Optimizer
-seconds per sample, 20 dimensions, 30 samples (``python -m worker.learning``: best of 3
-runs of ``bench_optimizer``, one thread, shared 2-core machine):
+Where this differs from the paper's code, deliberately
+------------------------------------------------------
+* The steps of 3. are clipped into [0, 1]; the paper's are not, so its robots can be
+  given amplitudes or phases up to a few thousandths outside the bounds.  Here the
+  learned parameters are written back into genomes, which must stay within [0, 1].
+* The paper draws those steps from numpy's unseeded global generator; here every random
+  choice (restarts of the fit, candidates, starts, steps) comes from generators derived
+  from ``seed`` through ``numpy.random.SeedSequence``, so the same seed gives the same
+  samples bit for bit, and the global generator is never touched.
+* With ``alpha = 1e-100`` a repeated or nearly repeated sample makes the kernel matrix
+  singular; scikit-learn then raises and the paper's run would stop.  Here the fit is
+  retried with a larger diagonal (1e-10, then 100x more each time) instead.
+* The reported best is the *earliest* sample of the highest fitness (step 3. follows
+  the paper and centres on the latest of equal ones).
 
-    ============  =========
-    n_candidates  ms/sample
-    ============  =========
-    250           3.8
-    500           4.6
-    1000          6.3
-    2000          9.9
-    5000          21.1
-    10000         41.9
-    ============  =========
+Cost (``python -m worker.learning``: optimizer milliseconds per sample over 30 samples,
+best of 3 runs, synthetic objective, one process on the shared 2-core machine at a load
+average of 3.7, so on a quiet core expect less)::
 
-The lead's budget is about 10 ms per sample (optimizer time <= 5 % of a 0.2-0.4 s fast
-simulation).  2000 sits right at that limit with no headroom on a loaded machine.  Search
-quality barely depends on the count in that range: over 10 seeds x 3 synthetic objectives
-in 2, 6, 12 and 20 dimensions, 1000, 2000 and 5000 candidates gave the same mean best
-fitness within seed noise (all above random search), while 250 was somewhat
-worse in 6 and 12 dimensions.  The default is therefore 1000 (6.3 ms per sample, about
-1.5-3 % of a fast simulation).
+    ==========  =========
+    parameters  ms/sample
+    ==========  =========
+    2           35.1
+    6           39.7
+    12          37.0
+    20          37.1
+    ==========  =========
 
-Reproducibility: every random choice (the candidates, duplicate avoidance) comes from one
-``numpy.random.RandomState`` whose seed is derived from ``seed`` through a
-``numpy.random.SeedSequence``; the global numpy RNG is never touched.
+The cost hardly depends on the dimension: per suggestion it is the GP fit (six
+one-dimensional L-BFGS-B runs on the marginal likelihood, about a third), the two
+10,000-point batches and the ten L-BFGS-B runs on the acquisition (in 20 dimensions most
+random starts lie where the acquisition is flat and stop at once).  A 30-s trial under
+the ``paper`` preset costs 1.5-3 s of CPU, so the 5 % goal allows 75-150 ms per sample;
+``robofarm bench learn`` measures the ratio on a real robot under ``paper``.
 """
 
 from __future__ import annotations
@@ -72,24 +86,44 @@ from __future__ import annotations
 import math
 import numbers
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any
+from functools import cache
+from typing import Protocol
 
 import numpy as np
-from skopt import Optimizer
+from numpy.typing import NDArray
+from scipy.linalg import solve_triangular
+from scipy.linalg.blas import dtrsv
+from scipy.optimize import minimize
+from scipy.spatial.distance import cdist
+from sklearn.exceptions import ConvergenceWarning
 from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
+from threadpoolctl import ThreadpoolController
 
 __all__ = [
+    "Acquisition",
     "LearningResult",
     "LearningSettings",
+    "Posterior",
     "Sample",
+    "UpperConfidenceBound",
     "bench_optimizer",
+    "fit_posterior",
     "learn",
+    "maximise_acquisition",
+    "refine_around",
 ]
 
+FloatArray = NDArray[np.float64]
 Objective = Callable[[np.ndarray], float]
+
+# Matérn smoothness values with a closed form (scikit-learn's special cases).
+SUPPORTED_NU = (0.5, 1.5, 2.5, math.inf)
+# Diagonal jitters tried in turn when the kernel matrix is not positive definite.
+JITTER_LADDER = (1e-10, 1e-8, 1e-6, 1e-4)
 
 
 def _require_int(name: str, value: object, minimum: int) -> int:
@@ -111,7 +145,7 @@ def _require_positive_float(name: str, value: object, *, allow_inf: bool = False
 
 @dataclass(frozen=True, kw_only=True)
 class LearningSettings:
-    """Knobs of one robot's learning run.
+    """Knobs of one robot's learning run; the defaults are the paper's.
 
     Numbers are stored as plain ``int``/``float`` (numpy scalars are converted) so that
     settings compare, hash and serialise identically whatever the caller passed in.
@@ -122,23 +156,53 @@ class LearningSettings:
     kappa: float = 3.0
     """UCB exploration weight (paper: 3)."""
     length_scale: float = 0.2
-    """Fixed Matérn length scale in the unit-cube parameter space (paper: 0.2)."""
+    """Initial Matérn length scale in the unit-cube parameter space (paper: 0.2)."""
+    length_scale_bounds: tuple[float, float] = (0.19, 0.21)
+    """Range the marginal likelihood may move the length scale in (paper: 0.2 +- 0.01);
+    equal bounds fix it."""
     nu: float = 2.5
-    """Matérn smoothness (paper: 5/2); ``inf`` gives the squared exponential kernel."""
-    alpha: float = 1e-10
-    """Diagonal jitter: the simulation is deterministic, this only keeps Cholesky stable."""
-    n_candidates: int = 1000
-    """Random points the acquisition is evaluated on per step (see module docstring)."""
+    """Matérn smoothness (paper: 5/2): 0.5, 1.5, 2.5 or ``inf`` (squared exponential)."""
+    alpha: float = 1e-100
+    """Added to the kernel's diagonal (paper: 1e-100; the simulation is deterministic)."""
+    n_restarts: int = 5
+    """Random restarts of the length-scale fit (bayes_opt's ``n_restarts_optimizer``)."""
+    n_warmup: int = 10_000
+    """Uniform random points the acquisition is evaluated on (``acq_max``'s ``n_warmup``)."""
+    n_starts: int = 10
+    """Random starts of L-BFGS-B on the acquisition (``acq_max``'s ``n_iter``)."""
+    n_steps: int = 10_000
+    """Gaussian steps tried around the best sample (paper's main.py; 0 skips them)."""
+    step_sigma: float = 0.001
+    """Standard deviation of those steps (paper's ``NEIGHBOUR_SCALE``)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "budget", _require_int("budget", self.budget, 1))
-        object.__setattr__(self, "kappa", _require_positive_float("kappa", self.kappa))
-        object.__setattr__(
-            self, "length_scale", _require_positive_float("length_scale", self.length_scale)
-        )
-        object.__setattr__(self, "nu", _require_positive_float("nu", self.nu, allow_inf=True))
-        object.__setattr__(self, "alpha", _require_positive_float("alpha", self.alpha))
-        object.__setattr__(self, "n_candidates", _require_int("n_candidates", self.n_candidates, 1))
+        set_ = object.__setattr__
+        set_(self, "budget", _require_int("budget", self.budget, 1))
+        set_(self, "kappa", _require_positive_float("kappa", self.kappa))
+        set_(self, "length_scale", _require_positive_float("length_scale", self.length_scale))
+        set_(self, "length_scale_bounds", self._checked_bounds())
+        nu = _require_positive_float("nu", self.nu, allow_inf=True)
+        if nu not in SUPPORTED_NU:
+            raise ValueError(f"nu must be one of 0.5, 1.5, 2.5, inf, got {self.nu!r}")
+        set_(self, "nu", nu)
+        set_(self, "alpha", _require_positive_float("alpha", self.alpha))
+        set_(self, "n_restarts", _require_int("n_restarts", self.n_restarts, 0))
+        set_(self, "n_warmup", _require_int("n_warmup", self.n_warmup, 1))
+        set_(self, "n_starts", _require_int("n_starts", self.n_starts, 0))
+        set_(self, "n_steps", _require_int("n_steps", self.n_steps, 0))
+        set_(self, "step_sigma", _require_positive_float("step_sigma", self.step_sigma))
+
+    def _checked_bounds(self) -> tuple[float, float]:
+        bounds = self.length_scale_bounds
+        if not isinstance(bounds, tuple) or len(bounds) != 2:
+            raise ValueError(f"length_scale_bounds must be a (low, high) tuple, got {bounds!r}")
+        low = _require_positive_float("length_scale_bounds", bounds[0])
+        high = _require_positive_float("length_scale_bounds", bounds[1])
+        if not low <= self.length_scale <= high:
+            raise ValueError(
+                f"length_scale_bounds must contain length_scale {self.length_scale}, got {bounds!r}"
+            )
+        return (low, high)
 
 
 @dataclass(frozen=True)
@@ -164,11 +228,252 @@ class LearningResult:
     optimizer_seconds: float
 
 
-def _seed_words(seed: int | np.random.SeedSequence) -> tuple[int, int]:
-    """Two independent 32-bit seeds (optimizer, regressor) from the caller's seed.
+# --- the Gaussian process ----------------------------------------------------------------
 
-    ``generate_state`` does not mutate the SeedSequence, so passing the same sequence
-    twice yields the same run, and the result does not depend on the process.
+
+def _matern(r: FloatArray, nu: float) -> FloatArray:
+    """Matérn correlation at scaled distance ``r`` (scikit-learn's closed forms)."""
+    if nu == 0.5:
+        return np.exp(-r)
+    if nu == 1.5:
+        s = math.sqrt(3.0) * r
+        return (1.0 + s) * np.exp(-s)
+    if nu == 2.5:
+        s = math.sqrt(5.0) * r
+        return (1.0 + s + s * s / 3.0) * np.exp(-s)
+    return np.exp(-0.5 * r * r)
+
+
+def _matern_slope(r: FloatArray, nu: float) -> FloatArray:
+    """``(dk/dr) / r``: times ``(x - x_i) / l**2`` it is the kernel's gradient in ``x``.
+
+    Finite at ``r = 0`` for nu >= 3/2; for nu = 1/2 the kernel has no gradient there and 0
+    is returned.
+    """
+    if nu == 0.5:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            slope = np.where(r > 0.0, -np.exp(-r) / r, 0.0)
+        return np.asarray(slope, dtype=np.float64)
+    if nu == 1.5:
+        return -3.0 * np.exp(-math.sqrt(3.0) * r)
+    if nu == 2.5:
+        s = math.sqrt(5.0) * r
+        return -(5.0 / 3.0) * (1.0 + s) * np.exp(-s)
+    return -np.exp(-0.5 * r * r)
+
+
+@dataclass(frozen=True)
+class Posterior:
+    """The GP's predictions in the fitness unit, vectorised, with an exact gradient.
+
+    ``train``, ``weights`` (K^-1 y in standardised units) and the lower Cholesky factor
+    ``chol`` of K are the fitted regressor's ``X_train_``, ``alpha_`` and ``L_``;
+    ``y_mean``/``y_std`` undo the standardisation as ``normalize_y=True`` does.
+    """
+
+    train: FloatArray
+    weights: FloatArray
+    chol: FloatArray
+    length_scale: float
+    nu: float
+    y_mean: float
+    y_std: float
+
+    def mean_std(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Posterior mean and standard deviation at each row of ``points``."""
+        scale = self.length_scale
+        cross = _matern(cdist(points / scale, self.train / scale), self.nu)
+        mean = cross @ self.weights
+        solved = solve_triangular(self.chol, cross.T, lower=True, check_finite=False)
+        variance = np.maximum(1.0 - np.einsum("ij,ij->j", solved, solved), 0.0)
+        return self.y_mean + self.y_std * mean, self.y_std * np.sqrt(variance)
+
+    def mean_std_gradients(self, point: FloatArray) -> tuple[float, float, FloatArray, FloatArray]:
+        """Mean, standard deviation and their gradients at one point.
+
+        Called some 30 times per L-BFGS-B run, so it avoids scipy's checking wrappers:
+        BLAS ``dtrsv`` on the Fortran-ordered factor costs 1 us against 11 us for
+        ``solve_triangular`` (the whole call is about 20 us for 30 samples).
+        """
+        inverse_scale = 1.0 / self.length_scale
+        offset = (point[None, :] - self.train) * inverse_scale
+        r = np.sqrt(np.einsum("ij,ij->i", offset, offset))
+        cross = _matern(r, self.nu)
+        jacobian = (_matern_slope(r, self.nu) * inverse_scale)[:, None] * offset
+        solved = np.asarray(dtrsv(self.chol, cross, lower=1), dtype=np.float64)
+        k_inv_cross = np.asarray(dtrsv(self.chol, solved, lower=1, trans=1), dtype=np.float64)
+        variance = 1.0 - float(solved @ solved)
+        mean = self.y_mean + self.y_std * float(cross @ self.weights)
+        mean_grad = self.y_std * (self.weights @ jacobian)
+        if variance > 0.0:
+            std = math.sqrt(variance)
+            std_grad = (-self.y_std / std) * (k_inv_cross @ jacobian)
+        else:
+            std = 0.0
+            std_grad = np.zeros_like(point)
+        return mean, self.y_std * std, mean_grad, std_grad
+
+
+def _standardisation(targets: FloatArray) -> tuple[float, float]:
+    """Mean and spread as scikit-learn's ``normalize_y`` computes them (tiny spread -> 1)."""
+    spread = float(np.std(targets))
+    if spread < 10.0 * np.finfo(np.float64).eps:
+        spread = 1.0
+    return float(np.mean(targets)), spread
+
+
+def fit_posterior(
+    points: FloatArray,
+    targets: FloatArray,
+    *,
+    settings: LearningSettings,
+    random_state: np.random.RandomState,
+) -> Posterior:
+    """Fit the length scale by marginal likelihood (bayes_opt's GP) and return the posterior.
+
+    ``random_state`` draws the restarts of the fit, as the regressor's ``random_state``
+    does in bayes_opt; it is advanced by every call.
+    """
+    low, high = settings.length_scale_bounds
+    kernel_bounds: tuple[float, float] | str = "fixed" if low == high else (low, high)
+    jitters = (settings.alpha, *(j for j in JITTER_LADDER if j > settings.alpha))
+    failure: np.linalg.LinAlgError | None = None
+    for jitter in jitters:
+        regressor = GaussianProcessRegressor(
+            kernel=Matern(
+                length_scale=settings.length_scale,
+                length_scale_bounds=kernel_bounds,
+                nu=settings.nu,
+            ),
+            alpha=jitter,
+            normalize_y=True,
+            n_restarts_optimizer=settings.n_restarts,
+            noise=None,
+            random_state=random_state,
+        )
+        try:
+            with warnings.catch_warnings():
+                # "close to the bound": expected, the paper's bounds are 5 % wide.
+                warnings.simplefilter("ignore", ConvergenceWarning)
+                regressor.fit(points, targets)
+        except np.linalg.LinAlgError as error:
+            failure = error
+            continue
+        y_mean, y_std = _standardisation(targets)
+        return Posterior(
+            train=np.array(regressor.X_train_, dtype=np.float64),
+            weights=np.array(regressor.alpha_, dtype=np.float64).ravel(),
+            chol=np.asfortranarray(regressor.L_, dtype=np.float64),
+            length_scale=float(regressor.kernel_.length_scale),
+            nu=settings.nu,
+            y_mean=y_mean,
+            y_std=y_std,
+        )
+    raise ValueError(
+        f"alpha: the kernel matrix of {len(points)} samples stays singular with a diagonal "
+        f"of up to {jitters[-1]}"
+    ) from failure
+
+
+# --- the acquisition and its maximisation -------------------------------------------------
+
+
+class Acquisition(Protocol):
+    """What the maximiser needs: values of many points, value and gradient of one."""
+
+    def values(self, points: FloatArray) -> FloatArray: ...
+
+    def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]: ...
+
+
+@dataclass(frozen=True)
+class UpperConfidenceBound:
+    """mean + kappa * std of the posterior (bayes_opt's ``UtilityFunction("ucb")``)."""
+
+    posterior: Posterior
+    kappa: float
+
+    def values(self, points: FloatArray) -> FloatArray:
+        mean, std = self.posterior.mean_std(points)
+        return mean + self.kappa * std
+
+    def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]:
+        mean, std, mean_grad, std_grad = self.posterior.mean_std_gradients(point)
+        return mean + self.kappa * std, mean_grad + self.kappa * std_grad
+
+
+def maximise_acquisition(
+    acquisition: Acquisition,
+    *,
+    dims: int,
+    rng: np.random.Generator,
+    n_warmup: int,
+    n_starts: int,
+) -> FloatArray:
+    """bayes_opt's ``acq_max`` on the unit cube: random points, then L-BFGS-B from random starts.
+
+    The starts are fresh uniform points, not the best of the warm-up (that is how
+    ``acq_max`` explores); a start only counts when L-BFGS-B reports success.
+    """
+    candidates = rng.random((n_warmup, dims))
+    values = acquisition.values(candidates)
+    best_index = int(np.argmax(values))
+    best = candidates[best_index]
+    best_value = float(values[best_index])
+    starts = rng.random((n_starts, dims))
+
+    def negated(x: FloatArray) -> tuple[float, FloatArray]:
+        value, gradient = acquisition.value_and_gradient(x)
+        return -value, -gradient
+
+    bounds = [(0.0, 1.0)] * dims
+    for start in starts:
+        outcome = minimize(negated, start, jac=True, method="L-BFGS-B", bounds=bounds)
+        if not outcome.success:
+            continue
+        value = -float(outcome.fun)
+        if value >= best_value:
+            best, best_value = np.asarray(outcome.x, dtype=np.float64), value
+    clipped: FloatArray = np.clip(best, 0.0, 1.0)
+    return clipped
+
+
+def refine_around(
+    acquisition: Acquisition,
+    *,
+    centre: FloatArray,
+    incumbent: FloatArray,
+    rng: np.random.Generator,
+    n_steps: int,
+    sigma: float,
+) -> FloatArray:
+    """The paper's extra local search: Gaussian steps around ``centre``, clipped to [0, 1].
+
+    The first step of the highest acquisition replaces ``incumbent`` if strictly better,
+    which is what the paper's sequential loop with ``>`` selects.
+    """
+    if n_steps == 0:
+        return incumbent
+    steps = np.clip(centre[None, :] + rng.normal(0.0, sigma, (n_steps, centre.size)), 0.0, 1.0)
+    values = acquisition.values(steps)
+    best_index = int(np.argmax(values))
+    incumbent_value = float(acquisition.values(incumbent[None, :])[0])
+    if float(values[best_index]) > incumbent_value:
+        return np.asarray(steps[best_index], dtype=np.float64)
+    return incumbent
+
+
+# --- the learning loop -------------------------------------------------------------------
+
+
+def _generators(
+    seed: int | np.random.SeedSequence,
+) -> tuple[np.random.Generator, np.random.RandomState]:
+    """The search's Generator and the GP fit's RandomState, both from the caller's seed.
+
+    ``generate_state`` does not mutate the SeedSequence (``spawn`` would), so passing the
+    same sequence twice yields the same run, and the result does not depend on the process.
+    scikit-learn only takes a ``RandomState``, hence the second generator.
     """
     if isinstance(seed, np.random.SeedSequence):
         sequence = seed
@@ -176,8 +481,10 @@ def _seed_words(seed: int | np.random.SeedSequence) -> tuple[int, int]:
         sequence = np.random.SeedSequence(int(seed))
     else:
         raise ValueError(f"seed must be a non-negative int or a numpy SeedSequence, got {seed!r}")
-    words = sequence.generate_state(2, dtype=np.uint32)
-    return int(words[0]), int(words[1])
+    words = sequence.generate_state(8, dtype=np.uint32)
+    search = np.random.Generator(np.random.PCG64(words[:4]))
+    fit = np.random.RandomState(np.random.MT19937(words[4:]))
+    return search, fit
 
 
 def _validate_x0(x0: Sequence[float] | np.ndarray) -> tuple[float, ...]:
@@ -189,39 +496,55 @@ def _validate_x0(x0: Sequence[float] | np.ndarray) -> tuple[float, ...]:
     return tuple(float(value) for value in array)
 
 
-def _build_optimizer(
-    dims: int, settings: LearningSettings, optimizer_seed: int, regressor_seed: int
-) -> Any:
-    """The paper's GP-UCB expressed as an skopt ``Optimizer`` (see module docstring).
+@cache
+def _thread_pools() -> ThreadpoolController:
+    """The BLAS/OpenMP pools of this process, looked up once (about 2 ms per lookup)."""
+    return ThreadpoolController()
 
-    ``n_initial_points=1`` because x0 is told first: from the second sample on the GP
-    chooses.  ``model_queue_size=1`` keeps only the current GP instead of one per step.
+
+def suggest(
+    samples: Sequence[Sample],
+    *,
+    settings: LearningSettings,
+    rng: np.random.Generator,
+    random_state: np.random.RandomState,
+) -> tuple[float, ...]:
+    """The next point to evaluate after ``samples`` (steps 1-3 of the module docstring).
+
+    BLAS runs single-threaded here: every matrix is at most 30 x 30 (or 10,000 x 30), and
+    on the shared 2-core machine OpenBLAS's second thread made a 4-parameter run of 6
+    samples take 1.9 s instead of 0.17 s (waiting for a busy core at every tiny product).
     """
-    kernel = Matern(
-        length_scale=settings.length_scale,
-        length_scale_bounds="fixed",
-        nu=settings.nu,
+    with _thread_pools().limit(limits=1):
+        return _suggest(samples, settings=settings, rng=rng, random_state=random_state)
+
+
+def _suggest(
+    samples: Sequence[Sample],
+    *,
+    settings: LearningSettings,
+    rng: np.random.Generator,
+    random_state: np.random.RandomState,
+) -> tuple[float, ...]:
+    points = np.array([sample.params for sample in samples], dtype=np.float64)
+    targets = np.array([sample.fitness for sample in samples], dtype=np.float64)
+    posterior = fit_posterior(points, targets, settings=settings, random_state=random_state)
+    acquisition = UpperConfidenceBound(posterior, settings.kappa)
+    dims = points.shape[1]
+    choice = maximise_acquisition(
+        acquisition, dims=dims, rng=rng, n_warmup=settings.n_warmup, n_starts=settings.n_starts
     )
-    regressor = GaussianProcessRegressor(
-        kernel=kernel,
-        alpha=settings.alpha,
-        optimizer=None,
-        n_restarts_optimizer=0,
-        normalize_y=True,
-        noise=None,
-        random_state=regressor_seed,
+    # The paper's best point: the latest sample of the highest fitness (its ``>=``).
+    latest_best = len(targets) - 1 - int(np.argmax(targets[::-1]))
+    choice = refine_around(
+        acquisition,
+        centre=points[latest_best],
+        incumbent=choice,
+        rng=rng,
+        n_steps=settings.n_steps,
+        sigma=settings.step_sigma,
     )
-    return Optimizer(
-        [(0.0, 1.0)] * dims,
-        base_estimator=regressor,
-        n_initial_points=1,
-        acq_func="LCB",
-        acq_optimizer="sampling",
-        acq_func_kwargs={"kappa": settings.kappa},
-        acq_optimizer_kwargs={"n_points": settings.n_candidates},
-        random_state=optimizer_seed,
-        model_queue_size=1,
-    )
+    return tuple(float(value) for value in choice)
 
 
 def learn(
@@ -240,12 +563,12 @@ def learn(
     unstable runs to 0), so it raises ``ValueError`` instead of being silently patched.
     """
     start = _validate_x0(x0)
-    optimizer_seed, regressor_seed = _seed_words(seed)
+    rng, random_state = _generators(seed)
     samples: list[Sample] = []
     simulation_seconds = 0.0
     optimizer_seconds = 0.0
 
-    def evaluate(params: tuple[float, ...]) -> float:
+    def evaluate(params: tuple[float, ...]) -> None:
         nonlocal simulation_seconds
         began = time.perf_counter()
         value = objective(np.array(params, dtype=np.float64))
@@ -256,24 +579,13 @@ def learn(
                 f"objective returned non-finite fitness {fitness!r} for sample {len(samples)}"
             )
         samples.append(Sample(params=params, fitness=fitness))
-        return fitness
 
-    first_fitness = evaluate(start)
-    if settings.budget > 1:
+    evaluate(start)
+    while len(samples) < settings.budget:
         began = time.perf_counter()
-        optimizer = _build_optimizer(len(start), settings, optimizer_seed, regressor_seed)
-        optimizer.tell(list(start), -first_fitness)
+        params = suggest(samples, settings=settings, rng=rng, random_state=random_state)
         optimizer_seconds += time.perf_counter() - began
-        for index in range(1, settings.budget):
-            began = time.perf_counter()
-            params = tuple(float(value) for value in optimizer.ask())
-            optimizer_seconds += time.perf_counter() - began
-            fitness = evaluate(params)
-            # The last observation would only refit a GP nobody asks again.
-            if index < settings.budget - 1:
-                began = time.perf_counter()
-                optimizer.tell(list(params), -fitness)
-                optimizer_seconds += time.perf_counter() - began
+        evaluate(params)
 
     best = samples[0]
     for sample in samples[1:]:
@@ -298,33 +610,30 @@ def bench_optimizer(
     budget: int = 30,
     seed: int = 0,
     *,
-    n_candidates: int | None = None,
+    settings: LearningSettings | None = None,
 ) -> dict[str, float]:
     """Optimiser overhead of one learning run, isolated from any simulation cost.
 
     The objective is negligible, so ``optimizer_seconds`` is what ``learn`` adds on top
     of the physics; compare ``optimizer_seconds_per_sample`` with the simulation's cost.
+    Per sample means per evaluation, x0 included, as the simulation is counted.
     """
     dims = _require_int("dims", dims, 1)
-    if n_candidates is None:
-        settings = LearningSettings(budget=budget)
-    else:
-        settings = LearningSettings(budget=budget, n_candidates=n_candidates)
+    chosen = LearningSettings(budget=budget) if settings is None else settings
     x0 = np.random.default_rng(seed).random(dims)
-    result = learn(_benchmark_objective, x0, settings=settings, seed=seed)
+    result = learn(_benchmark_objective, x0, settings=chosen, seed=seed)
     return {
         "dims": float(dims),
-        "budget": float(settings.budget),
-        "n_candidates": float(settings.n_candidates),
+        "budget": float(chosen.budget),
         "optimizer_seconds": result.optimizer_seconds,
-        "optimizer_seconds_per_sample": result.optimizer_seconds / settings.budget,
+        "optimizer_seconds_per_sample": result.optimizer_seconds / chosen.budget,
     }
 
 
 if __name__ == "__main__":
-    for candidates in (250, 500, 1000, 2000, 5000, 10000):
+    for parameters in (2, 6, 12, 20):
         per_sample = min(
-            bench_optimizer(seed=repeat, n_candidates=candidates)["optimizer_seconds_per_sample"]
+            bench_optimizer(dims=parameters, seed=repeat)["optimizer_seconds_per_sample"]
             for repeat in range(3)
         )
-        print(f"n_candidates={candidates:>6}  {per_sample * 1e3:6.2f} ms/sample")
+        print(f"parameters={parameters:>3}  {per_sample * 1e3:6.2f} ms/sample")

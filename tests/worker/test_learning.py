@@ -1,11 +1,11 @@
 """Tests of ``worker.learning`` on cheap synthetic objectives.
 
-Measured when these tests were written (skopt 0.10.2, default settings, budget 30):
-BO improved on x0 in 24 of 24 runs of ``test_bo_improves_on_x0_in_most_cases`` (8 seeds
-x 3 objectives in 6 dimensions); the test asserts at least 20 of 24.  In an offline sweep
-over 10 seeds x 3 objectives in 2, 6, 12 and 20 dimensions, BO's mean best fitness beat
-random search with the same budget in every cell, and n_candidates 1000, 2000 and 5000
-were indistinguishable within seed noise (250 was somewhat worse in 6 and 12 dimensions).
+The GP and its acquisition are checked piece by piece against scikit-learn / skopt (the
+posterior), finite differences (its gradient) and functions whose maximum is known (the
+maximiser, the paper's Gaussian steps); the loop end to end for determinism, bounds, the
+first sample and the budget.  Search-quality tests use fewer warm-up points and steps
+than the paper's 10,000 so they stay fast; the default configuration runs end to end in
+``test_default_settings_run_end_to_end``.
 """
 
 from __future__ import annotations
@@ -28,14 +28,20 @@ from worker import learning
 from worker.learning import (
     LearningResult,
     LearningSettings,
+    Posterior,
     Sample,
+    UpperConfidenceBound,
     bench_optimizer,
+    fit_posterior,
     learn,
+    maximise_acquisition,
+    refine_around,
 )
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 
 Objective = Callable[[np.ndarray], float]
+FloatArray = np.ndarray
 
 
 def bump(center: np.ndarray) -> Objective:
@@ -74,63 +80,257 @@ def problem(
     return make(center), rng.random(dims)
 
 
-def small(budget: int = 6, n_candidates: int = 200) -> LearningSettings:
-    return LearningSettings(budget=budget, n_candidates=n_candidates)
+def small(budget: int = 6, points: int = 300) -> LearningSettings:
+    """The paper's GP and acquisition with fewer random points and steps (fast)."""
+    return LearningSettings(budget=budget, n_warmup=points, n_steps=points)
 
 
 def sample_lists(result: LearningResult) -> list[tuple[tuple[float, ...], float]]:
     return [(sample.params, sample.fitness) for sample in result.samples]
 
 
-# --- the pinned skopt / scikit-learn combination ---------------------------------------
-
-
-def test_pinned_classes_run_end_to_end() -> None:
-    """skopt's regressor with skopt's Matern must work; other pairings break in 0.10.2."""
-    objective, x0 = problem(bump, 5, 0)
-    result = learn(objective, x0, settings=LearningSettings(budget=8), seed=0)
-    assert len(result.samples) == 8
-    assert len({sample.params for sample in result.samples}) == 8
-
-
-def test_gp_is_fixed_noise_free_and_never_optimised() -> None:
-    built = learning._build_optimizer(3, LearningSettings(), 1, 2)
-    regressor = built.base_estimator_
-    assert type(regressor) is GaussianProcessRegressor
-    assert type(regressor.kernel) is Matern
-    assert regressor.kernel.n_dims == 0  # no free hyperparameter to optimise
-    assert regressor.optimizer is None
-    assert regressor.noise is None
-    assert built.acq_func == "LCB"
-    assert built.acq_optimizer == "sampling"
-    assert built.n_points == LearningSettings().n_candidates
-
-    rng = np.random.default_rng(0)
-    for _ in range(4):
-        x = [float(v) for v in rng.random(3)]
-        built.tell(x, -float(sum(x)))
-    fitted = built.models[-1]
-    # A WhiteKernel would turn the kernel into a Sum; a fitted scale would change it.
-    assert type(fitted.kernel_) is Matern
-    assert fitted.kernel_.length_scale == 0.2
-    assert fitted.kernel_.nu == 2.5
-    assert len(built.models) == 1
-
-
-def test_pinned_classes_support_the_gradient_interface() -> None:
-    """What skopt's L-BFGS acquisition needs; scikit-learn's GP/Matern lack it in 0.10.2."""
-    regressor = learning._build_optimizer(2, LearningSettings(), 0, 0).base_estimator_
-    rng = np.random.default_rng(0)
-    inputs = rng.random((5, 2))
-    regressor.fit(inputs, np.sin(inputs.sum(axis=1)))
-    mean, std, mean_grad, std_grad = regressor.predict(
-        rng.random((1, 2)), return_std=True, return_mean_grad=True, return_std_grad=True
+def fitted(
+    points: np.ndarray, targets: np.ndarray, chosen: LearningSettings | None = None
+) -> Posterior:
+    return fit_posterior(
+        points,
+        targets,
+        settings=LearningSettings() if chosen is None else chosen,
+        random_state=np.random.RandomState(0),
     )
-    assert np.all(np.isfinite([*mean, *std, *mean_grad, *std_grad]))
-    assert mean_grad.shape == std_grad.shape == (2,)
 
 
-# --- the first sample and the best ---------------------------------------------------------
+class Quadratic:
+    """A known acquisition: ``-|x - peak|^2``, maximal at ``peak`` clipped to the cube."""
+
+    def __init__(self, peak: np.ndarray) -> None:
+        self.peak = peak
+
+    def values(self, points: FloatArray) -> FloatArray:
+        return np.asarray(-np.sum((points - self.peak) ** 2, axis=1), dtype=np.float64)
+
+    def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]:
+        offset = point - self.peak
+        return -float(offset @ offset), -2.0 * offset
+
+
+# --- the Gaussian process ---------------------------------------------------------------
+
+
+@pytest.mark.filterwarnings("ignore:Predicted variances smaller than 0")
+@pytest.mark.parametrize("nu", [0.5, 1.5, 2.5, math.inf])
+def test_posterior_equals_the_regressors_prediction(nu: float) -> None:
+    rng = np.random.default_rng(0)
+    points = rng.random((12, 4))
+    targets = 3.0 + 0.5 * np.sin(4.0 * points.sum(axis=1))
+    chosen = LearningSettings(nu=nu)
+    posterior = fitted(points, targets, chosen)
+    reference = GaussianProcessRegressor(
+        kernel=Matern(length_scale=posterior.length_scale, length_scale_bounds="fixed", nu=nu),
+        alpha=chosen.alpha,
+        normalize_y=True,
+    ).fit(points, targets)
+    queries = np.vstack([rng.random((50, 4)), points[:3]])
+    mean, std = posterior.mean_std(queries)
+    expected_mean, expected_std = reference.predict(queries, return_std=True)
+    np.testing.assert_allclose(mean, expected_mean, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(std, expected_std, rtol=0, atol=1e-6)
+    for query, m, s in zip(queries[:5], mean[:5], std[:5], strict=True):
+        one_mean, one_std, _, _ = posterior.mean_std_gradients(query)
+        assert one_mean == pytest.approx(m, abs=1e-12)
+        assert one_std == pytest.approx(s, abs=1e-9)
+
+
+@pytest.mark.parametrize("nu", [1.5, 2.5, math.inf])
+def test_gradients_match_finite_differences(nu: float) -> None:
+    rng = np.random.default_rng(1)
+    points = rng.random((8, 3))
+    posterior = fitted(points, np.cos(3.0 * points).sum(axis=1), LearningSettings(nu=nu))
+    # Near the samples, where the posterior is steep, so a wrong sign or factor shows.
+    query = points[0] + 0.05 * rng.standard_normal(3)
+    _, _, mean_grad, std_grad = posterior.mean_std_gradients(query)
+    step = 1e-6
+    for axis in range(3):
+        shift = np.zeros(3)
+        shift[axis] = step
+        high = posterior.mean_std((query + shift)[None, :])
+        low = posterior.mean_std((query - shift)[None, :])
+        assert mean_grad[axis] == pytest.approx((high[0][0] - low[0][0]) / (2 * step), rel=1e-4)
+        assert std_grad[axis] == pytest.approx((high[1][0] - low[1][0]) / (2 * step), rel=1e-4)
+    assert np.max(np.abs(mean_grad)) > 1e-3
+
+
+def test_ucb_is_mean_plus_kappa_std_with_its_gradient() -> None:
+    rng = np.random.default_rng(2)
+    points = rng.random((6, 2))
+    posterior = fitted(points, points[:, 0] - points[:, 1])
+    acquisition = UpperConfidenceBound(posterior, 3.0)
+    query = rng.random(2)
+    mean, std, mean_grad, std_grad = posterior.mean_std_gradients(query)
+    value, gradient = acquisition.value_and_gradient(query)
+    assert value == pytest.approx(mean + 3.0 * std)
+    np.testing.assert_allclose(gradient, mean_grad + 3.0 * std_grad)
+    assert acquisition.values(query[None, :])[0] == pytest.approx(value)
+
+
+def test_length_scale_is_fitted_within_its_bounds() -> None:
+    """Smooth data pull the length scale up to 0.21, rough data down to 0.19; never out."""
+    rng = np.random.default_rng(3)
+    points = rng.random((25, 2))
+    smooth = fitted(points, points.sum(axis=1))
+    rough = fitted(points, np.sin(40.0 * points).sum(axis=1))
+    assert smooth.length_scale == pytest.approx(0.21)
+    assert rough.length_scale == pytest.approx(0.19)
+    for posterior in (smooth, rough):
+        assert 0.19 <= posterior.length_scale <= 0.21
+    fixed = fitted(points, points.sum(axis=1), LearningSettings(length_scale_bounds=(0.2, 0.2)))
+    assert fixed.length_scale == 0.2
+
+
+def test_length_scale_stays_within_bounds_during_learning(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    scales: list[float] = []
+    original = learning.fit_posterior
+
+    def recording(*args: object, **kwargs: object) -> Posterior:
+        posterior = original(*args, **kwargs)  # type: ignore[arg-type]
+        scales.append(posterior.length_scale)
+        return posterior
+
+    monkeypatch.setattr(learning, "fit_posterior", recording)
+    for make in (bump, multimodal):
+        objective, x0 = problem(make, 3, 0)
+        learn(objective, x0, settings=small(budget=12), seed=0)
+    assert len(scales) == 22
+    assert all(0.19 <= scale <= 0.21 for scale in scales)
+    assert len(set(scales)) > 1  # fitted, not fixed
+
+
+def test_repeated_samples_fall_back_to_a_larger_diagonal() -> None:
+    """With alpha 1e-100 two equal samples make K singular; the fit must not fail."""
+    points = np.array([[0.5, 0.5], [0.5, 0.5], [0.1, 0.9]])
+    posterior = fitted(points, np.array([1.0, 1.0, 0.0]))
+    mean, std = posterior.mean_std(np.array([[0.5, 0.5], [0.9, 0.1]]))
+    assert np.all(np.isfinite(mean)) and np.all(np.isfinite(std))
+    assert mean[0] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_zero_spread_targets_are_standardised_with_unit_scale() -> None:
+    points = np.random.default_rng(4).random((5, 3))
+    posterior = fitted(points, np.zeros(5))
+    assert posterior.y_mean == 0.0
+    assert posterior.y_std == 1.0
+
+
+# --- the acquisition maximiser and the paper's steps ----------------------------------------
+
+
+@pytest.mark.parametrize("dims", [1, 5, 20])
+def test_maximiser_finds_a_known_interior_maximum(dims: int) -> None:
+    peak = np.random.default_rng(dims).uniform(0.2, 0.8, dims)
+    found = maximise_acquisition(
+        Quadratic(peak), dims=dims, rng=np.random.default_rng(0), n_warmup=100, n_starts=3
+    )
+    # 100 random points alone land about 0.1 * sqrt(dims) away: this needs L-BFGS-B.
+    np.testing.assert_allclose(found, peak, atol=1e-5)
+
+
+def test_maximiser_stays_in_the_cube_for_a_maximum_outside() -> None:
+    peak = np.array([1.5, -0.5, 0.3])
+    found = maximise_acquisition(
+        Quadratic(peak), dims=3, rng=np.random.default_rng(0), n_warmup=100, n_starts=2
+    )
+    assert np.all((found >= 0.0) & (found <= 1.0))
+    np.testing.assert_allclose(found, [1.0, 0.0, 0.3], atol=1e-6)
+
+
+def test_maximiser_without_starts_returns_the_best_random_point() -> None:
+    peak = np.array([0.3, 0.6])
+    found = maximise_acquisition(
+        Quadratic(peak), dims=2, rng=np.random.default_rng(9), n_warmup=50, n_starts=0
+    )
+    candidates = np.random.default_rng(9).random((50, 2))
+    best = candidates[np.argmax(-np.sum((candidates - peak) ** 2, axis=1))]
+    np.testing.assert_array_equal(found, best)
+
+
+def test_maximiser_clips_and_skips_failed_starts(monkeypatch: pytest.MonkeyPatch) -> None:
+    """As ``acq_max``: a failed L-BFGS-B run never counts, a winner is clipped to the cube."""
+    from scipy.optimize import OptimizeResult
+
+    outcomes = iter(
+        [
+            OptimizeResult(x=np.array([5.0, 5.0]), fun=-1e9, success=False),
+            OptimizeResult(x=np.array([1.0 + 1e-12, -1e-12]), fun=-1e6, success=True),
+        ]
+    )
+    monkeypatch.setattr(learning, "minimize", lambda *args, **kwargs: next(outcomes))
+    found = maximise_acquisition(
+        Quadratic(np.array([0.5, 0.5])),
+        dims=2,
+        rng=np.random.default_rng(0),
+        n_warmup=10,
+        n_starts=2,
+    )
+    np.testing.assert_array_equal(found, [1.0, 0.0])
+
+
+def test_maximiser_maximises_the_ucb_of_a_fitted_gp() -> None:
+    rng = np.random.default_rng(5)
+    points = rng.random((10, 2))
+    acquisition = UpperConfidenceBound(fitted(points, np.sin(5.0 * points[:, 0])), 3.0)
+    found = maximise_acquisition(acquisition, dims=2, rng=rng, n_warmup=1000, n_starts=10)
+    grid = np.stack(np.meshgrid(*[np.linspace(0, 1, 201)] * 2), axis=-1).reshape(-1, 2)
+    assert acquisition.values(found[None, :])[0] >= acquisition.values(grid).max() - 1e-9
+
+
+def test_steps_replace_the_incumbent_only_when_better() -> None:
+    centre = np.array([0.5, 0.5, 0.5])
+    near = Quadratic(centre + 0.0005)
+    far = np.array([0.9, 0.1, 0.9])
+    moved = refine_around(
+        near, centre=centre, incumbent=far, rng=np.random.default_rng(0), n_steps=500, sigma=1e-3
+    )
+    assert np.max(np.abs(moved - centre)) < 5e-3
+    assert near.values(moved[None, :])[0] > near.values(far[None, :])[0]
+    kept = refine_around(
+        Quadratic(far),
+        centre=centre,
+        incumbent=far,
+        rng=np.random.default_rng(0),
+        n_steps=500,
+        sigma=1e-3,
+    )
+    assert kept is far
+    unchanged = refine_around(
+        near, centre=centre, incumbent=far, rng=np.random.default_rng(0), n_steps=0, sigma=1e-3
+    )
+    assert unchanged is far
+
+
+def test_steps_are_clipped_into_the_cube() -> None:
+    corner = np.array([1.0, 0.0])
+    beyond = Quadratic(np.array([2.0, -1.0]))
+    moved = refine_around(
+        beyond,
+        centre=corner,
+        incumbent=np.array([0.5, 0.5]),
+        rng=np.random.default_rng(0),
+        n_steps=200,
+        sigma=1e-3,
+    )
+    np.testing.assert_array_equal(moved, corner)
+
+
+# --- the loop: first sample, budget, bounds, best ------------------------------------------
+
+
+def test_default_settings_run_end_to_end() -> None:
+    objective, x0 = problem(bump, 5, 0)
+    result = learn(objective, x0, settings=LearningSettings(budget=5), seed=0)
+    assert len(result.samples) == 5
+    assert len({sample.params for sample in result.samples}) == 5
 
 
 def test_first_sample_is_x0_exactly() -> None:
@@ -148,51 +348,11 @@ def test_first_sample_is_x0_exactly() -> None:
     assert seen[0].tolist() == x0
 
 
-def test_objective_mutating_its_argument_does_not_corrupt_samples() -> None:
-    def objective(x: np.ndarray) -> float:
-        value = float(np.sum(x))
-        x[:] = 7.0
-        return value
+def test_budget_one_evaluates_only_x0_without_a_gp(monkeypatch: pytest.MonkeyPatch) -> None:
+    def no_fit(*args: object, **kwargs: object) -> None:
+        raise AssertionError("no GP may be fitted for budget 1")
 
-    result = learn(objective, [0.2, 0.4], settings=small(), seed=0)
-    for sample in result.samples:
-        assert all(0.0 <= value <= 1.0 for value in sample.params)
-        assert sample.fitness == pytest.approx(sum(sample.params))
-
-
-@settings(
-    max_examples=15,
-    deadline=None,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-@given(
-    x0=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=4),
-    seed=st.integers(0, 2**32 - 1),
-    budget=st.integers(1, 4),
-    constant_part=st.booleans(),
-)
-def test_best_is_max_never_below_first(
-    x0: list[float], seed: int, budget: int, constant_part: bool
-) -> None:
-    def objective(x: np.ndarray) -> float:
-        # Clipping creates exact ties, which must resolve to the earliest sample.
-        value = float(np.sum(np.cos(4.0 * x)))
-        return min(value, 0.5) if constant_part else value
-
-    result = learn(objective, x0, settings=small(budget=budget, n_candidates=50), seed=seed)
-    fitnesses = [sample.fitness for sample in result.samples]
-    assert len(result.samples) == budget
-    assert result.best_fitness >= result.samples[0].fitness
-    assert result.best_fitness == max(fitnesses)
-    earliest = fitnesses.index(max(fitnesses))
-    assert result.best_params == result.samples[earliest].params
-
-
-def test_budget_one_evaluates_once_without_optimizer(monkeypatch: pytest.MonkeyPatch) -> None:
-    def no_optimizer(*args: object, **kwargs: object) -> None:
-        raise AssertionError("the optimizer must not be built for budget 1")
-
-    monkeypatch.setattr(learning, "Optimizer", no_optimizer)
+    monkeypatch.setattr(learning, "fit_posterior", no_fit)
     calls: list[np.ndarray] = []
 
     def objective(x: np.ndarray) -> float:
@@ -207,9 +367,75 @@ def test_budget_one_evaluates_once_without_optimizer(monkeypatch: pytest.MonkeyP
     assert result.optimizer_seconds == 0.0
 
 
+def test_samples_stay_within_bounds_when_the_optimum_is_a_corner() -> None:
+    """Fitness grows towards (1, 0, 1): L-BFGS-B and the steps both push against the bounds."""
+
+    def objective(x: np.ndarray) -> float:
+        assert np.all((x >= 0.0) & (x <= 1.0))
+        return float(x[0] - x[1] + x[2])
+
+    result = learn(objective, [0.9, 0.1, 0.9], settings=small(budget=12), seed=1)
+    for sample in result.samples:
+        assert all(0.0 <= value <= 1.0 for value in sample.params)
+    assert any(value in (0.0, 1.0) for sample in result.samples for value in sample.params)
+
+
+def test_objective_mutating_its_argument_does_not_corrupt_samples() -> None:
+    def objective(x: np.ndarray) -> float:
+        value = float(np.sum(x))
+        x[:] = 7.0
+        return value
+
+    result = learn(objective, [0.2, 0.4], settings=small(), seed=0)
+    for sample in result.samples:
+        assert all(0.0 <= value <= 1.0 for value in sample.params)
+        assert sample.fitness == pytest.approx(sum(sample.params))
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    x0=st.lists(st.floats(0.0, 1.0), min_size=1, max_size=4),
+    seed=st.integers(0, 2**32 - 1),
+    budget=st.integers(1, 4),
+    constant_part=st.booleans(),
+)
+def test_best_is_max_never_below_first(
+    x0: list[float], seed: int, budget: int, constant_part: bool
+) -> None:
+    def objective(x: np.ndarray) -> float:
+        # Clipping creates exact ties, which must resolve to the earliest sample.
+        value = float(np.sum(np.cos(4.0 * x)))
+        return min(value, 0.5) if constant_part else value
+
+    result = learn(objective, x0, settings=small(budget=budget, points=50), seed=seed)
+    fitnesses = [sample.fitness for sample in result.samples]
+    assert len(result.samples) == budget
+    assert result.best_fitness >= result.samples[0].fitness
+    assert result.best_fitness == max(fitnesses)
+    earliest = fitnesses.index(max(fitnesses))
+    assert result.best_params == result.samples[earliest].params
+    for sample in result.samples:
+        assert all(0.0 <= value <= 1.0 for value in sample.params)
+
+
+def test_steps_centre_on_the_latest_of_equal_best_samples(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    centres: list[tuple[float, ...]] = []
+    original = learning.refine_around
+
+    def recording(acquisition: object, *, centre: np.ndarray, **kwargs: object) -> np.ndarray:
+        centres.append(tuple(centre.tolist()))
+        return original(acquisition, centre=centre, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(learning, "refine_around", recording)
+    result = learn(lambda x: 0.0, [0.5, 0.5], settings=small(budget=4), seed=0)
+    assert centres == [sample.params for sample in result.samples[:3]]
+
+
 def test_results_are_plain_python_floats() -> None:
     def objective(x: np.ndarray) -> float:
-        return np.float64(np.sum(x))  # a numpy scalar, as simulations often return
+        return np.float64(np.sum(x))  # type: ignore[return-value]
 
     result = learn(objective, np.array([0.3, 0.6, 0.9]), settings=small(), seed=5)
     values = [result.best_fitness, result.simulation_seconds, result.optimizer_seconds]
@@ -247,6 +473,7 @@ def test_same_seed_gives_identical_samples() -> None:
     third = learn(objective, x0, settings=small(), seed=sequence)
     fourth = learn(objective, x0, settings=small(), seed=sequence)
     assert sample_lists(third) == sample_lists(fourth)
+    assert sample_lists(third) == sample_lists(first)
 
 
 def test_global_numpy_rng_is_neither_used_nor_disturbed() -> None:
@@ -275,7 +502,7 @@ def test_same_seed_gives_identical_samples_in_another_process() -> None:
         "import json\n"
         "from worker.learning import LearningSettings, _benchmark_objective, learn\n"
         "r = learn(_benchmark_objective, [0.1, 0.7, 0.4], seed=11,\n"
-        "          settings=LearningSettings(budget=6, n_candidates=200))\n"
+        "          settings=LearningSettings(budget=6, n_warmup=300, n_steps=300))\n"
         "print(json.dumps([[list(s.params), s.fitness] for s in r.samples]))\n"
     )
     completed = subprocess.run(
@@ -298,13 +525,13 @@ def test_bo_improves_on_x0_in_most_cases() -> None:
     improved = 0
     runs = 0
     for make in (bump, multimodal, plateau):
-        for seed in range(8):
+        for seed in range(4):
             objective, x0 = problem(make, 6, seed)
-            result = learn(objective, x0, settings=LearningSettings(), seed=seed)
+            result = learn(objective, x0, settings=small(budget=12, points=500), seed=seed)
             improved += result.best_fitness > result.samples[0].fitness
             runs += 1
-    assert runs == 24
-    assert improved >= 20  # measured 24/24
+    assert runs == 12
+    assert improved >= 10  # measured 11 of 12
 
 
 def test_gp_drives_the_search_beyond_random_search() -> None:
@@ -313,7 +540,7 @@ def test_gp_drives_the_search_beyond_random_search() -> None:
     random_best: list[float] = []
     for seed in range(6):
         objective, x0 = problem(bump, 2, seed)
-        result = learn(objective, x0, settings=LearningSettings(budget=15), seed=seed)
+        result = learn(objective, x0, settings=small(budget=15, points=500), seed=seed)
         bo_best.append(result.best_fitness)
         points = np.random.default_rng(seed).random((14, 2))
         random_best.append(max([objective(x0), *(objective(p) for p in points)]))
@@ -358,12 +585,22 @@ def test_non_finite_fitness_raises_naming_the_sample(bad: float, index: int) -> 
         ("kappa", math.inf),
         ("length_scale", 0.0),
         ("length_scale", "0.2"),
+        ("length_scale", 0.3),  # outside the default bounds
+        ("length_scale_bounds", (0.19,)),
+        ("length_scale_bounds", [0.19, 0.21]),
+        ("length_scale_bounds", (0.0, 0.21)),
+        ("length_scale_bounds", (0.21, 0.19)),
         ("nu", -2.5),
         ("nu", math.nan),
+        ("nu", 2.0),
         ("alpha", 0.0),
         ("alpha", math.inf),
-        ("n_candidates", 0),
-        ("n_candidates", 10.5),
+        ("n_restarts", -1),
+        ("n_warmup", 0),
+        ("n_warmup", 10.5),
+        ("n_starts", -1),
+        ("n_steps", -1),
+        ("step_sigma", 0.0),
     ],
 )
 def test_settings_validation_names_the_field(field: str, value: object) -> None:
@@ -371,9 +608,17 @@ def test_settings_validation_names_the_field(field: str, value: object) -> None:
         LearningSettings(**{field: value})  # type: ignore[arg-type]
 
 
+def test_defaults_are_the_papers() -> None:
+    paper = LearningSettings()
+    assert (paper.budget, paper.kappa, paper.nu, paper.alpha) == (30, 3.0, 2.5, 1e-100)
+    assert (paper.length_scale, paper.length_scale_bounds) == (0.2, (0.19, 0.21))
+    assert (paper.n_restarts, paper.n_warmup, paper.n_starts) == (5, 10_000, 10)
+    assert (paper.n_steps, paper.step_sigma) == (10_000, 0.001)
+
+
 def test_settings_are_keyword_only_frozen_and_normalised() -> None:
     with pytest.raises(TypeError):
-        LearningSettings(30)  # type: ignore[call-arg]
+        LearningSettings(30)  # type: ignore[misc]
     converted = LearningSettings(budget=np.int64(5), kappa=np.float32(2.0), nu=math.inf)  # type: ignore[arg-type]
     assert type(converted.budget) is int
     assert type(converted.kappa) is float
@@ -395,7 +640,7 @@ def test_invalid_seed_is_rejected(seed: object) -> None:
 
 
 def test_bench_optimizer_reports_per_sample_cost() -> None:
-    report = bench_optimizer(dims=3, budget=4, seed=1)
+    report = bench_optimizer(dims=3, budget=4, seed=1, settings=small(budget=4))
     assert set(report) >= {"dims", "budget", "optimizer_seconds", "optimizer_seconds_per_sample"}
     assert report["dims"] == 3.0
     assert report["budget"] == 4.0
