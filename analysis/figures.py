@@ -2,7 +2,9 @@
 
 The paper plots the best fitness found so far (the goal is one good robot, whenever it
 appeared) and the population's mean tree edit distance, each over generations and over
-function evaluations. These are the same four, so a reproduction can be laid beside it.
+function evaluations. These are the same four, so a reproduction can be laid beside it,
+with diversity drawn twice: robofarm's zss distance and the paper's own top-down distance,
+the one its figures show (the two are not proportional, so neither stands in for the other).
 """
 
 from __future__ import annotations
@@ -56,15 +58,29 @@ FIGURES: Final = (
         filename="diversity_generations.svg",
         metric="diversity",
         axis="generation",
-        title="Diversity over generations (mean, 95 % CI over runs)",
-        y_label="mean pairwise tree edit distance",
+        title="Diversity, zss TED, over generations (mean, 95 % CI over runs)",
+        y_label="mean pairwise tree edit distance (zss)",
     ),
     Figure(
         filename="diversity_evaluations.svg",
         metric="diversity",
         axis="evaluations",
-        title="Diversity over function evaluations (mean, 95 % CI over runs)",
-        y_label="mean pairwise tree edit distance",
+        title="Diversity, zss TED, over function evaluations (mean, 95 % CI over runs)",
+        y_label="mean pairwise tree edit distance (zss)",
+    ),
+    Figure(
+        filename="diversity_paper_generations.svg",
+        metric="diversity_paper",
+        axis="generation",
+        title="Diversity, paper's TED, over generations (mean, 95 % CI over runs)",
+        y_label="mean pairwise top-down TED (paper)",
+    ),
+    Figure(
+        filename="diversity_paper_evaluations.svg",
+        metric="diversity_paper",
+        axis="evaluations",
+        title="Diversity, paper's TED, over function evaluations (mean, 95 % CI over runs)",
+        y_label="mean pairwise top-down TED (paper)",
     ),
 )
 

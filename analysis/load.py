@@ -38,8 +38,9 @@ __all__ = [
 
 FloatArray: TypeAlias = npt.NDArray[np.float64]
 
-METRICS: Final = ("best_so_far", "best", "mean", "diversity")
-"""The per-generation numbers compared across runs (``std`` is within one population)."""
+METRICS: Final = ("best_so_far", "best", "mean", "diversity", "diversity_paper")
+"""The per-generation numbers compared across runs (``std`` is within one population).
+``diversity`` is the zss tree edit distance, ``diversity_paper`` the paper's top-down one."""
 
 IN_PROGRESS_STATUSES: Final = ("queued", "running")
 """Statuses of runs that may still gain generations: their curves are not final yet."""
@@ -52,8 +53,10 @@ _ITEM: Final = re.compile(r"(\d+)(?:-(\d+))?")
 class RunData:
     """One run's identity, config and curves, as arrays indexed like ``generation``.
 
-    ``diversity`` is NaN where the coordinator has not stored it yet (it is computed off
-    the critical path). ``config`` is the stored config as written, nested sections and all.
+    ``diversity`` (zss) and ``diversity_paper`` (the paper's top-down tree edit distance)
+    are NaN where the coordinator has not stored them yet (they are computed off the
+    critical path); ``diversity_paper`` also for generations recorded before it was stored.
+    ``config`` is the stored config as written, nested sections and all.
     """
 
     id: int
@@ -68,6 +71,7 @@ class RunData:
     std: FloatArray
     best_so_far: FloatArray
     diversity: FloatArray
+    diversity_paper: FloatArray
 
     def metric(self, name: str) -> FloatArray:
         if name not in METRICS:
@@ -138,10 +142,10 @@ def run_data(run: db.RunRow, stats: Sequence[db.GenerationStatsRow]) -> RunData:
     def column(name: str) -> FloatArray:
         return np.array([float(getattr(row, name)) for row in stats], dtype=np.float64)
 
-    diversity = np.array(
-        [np.nan if row.diversity is None else float(row.diversity) for row in stats],
-        dtype=np.float64,
-    )
+    def optional(name: str) -> FloatArray:
+        values = (getattr(row, name) for row in stats)
+        return np.array([np.nan if v is None else float(v) for v in values], dtype=np.float64)
+
     return RunData(
         id=run.id,
         name=run.name,
@@ -154,7 +158,8 @@ def run_data(run: db.RunRow, stats: Sequence[db.GenerationStatsRow]) -> RunData:
         mean=column("mean"),
         std=column("std"),
         best_so_far=column("best_so_far"),
-        diversity=diversity,
+        diversity=optional("diversity"),
+        diversity_paper=optional("diversity_paper"),
     )
 
 

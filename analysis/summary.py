@@ -26,9 +26,10 @@ METRIC_NAMES: Final = {
     "best_so_far": "best fitness so far",
     "best": "best fitness of the population",
     "mean": "mean fitness of the population",
-    "diversity": "diversity",
+    "diversity": "diversity (tree edit distance, zss)",
+    "diversity_paper": "diversity (the paper's top-down TED)",
 }
-_COMPARED: Final = ("best_so_far", "diversity")
+_COMPARED: Final = ("best_so_far", "diversity", "diversity_paper")
 
 
 def _cell(text: str) -> str:
@@ -131,11 +132,15 @@ def _conditions_table(conditions: Sequence[Condition]) -> list[str]:
         "## Conditions",
         "",
         "At the end = each run's last completed generation; ± is the half-width of the "
-        "95 % Student-t confidence interval of the mean over runs.",
+        "95 % Student-t confidence interval of the mean over runs. Diversity is the mean "
+        "pairwise tree edit distance of the population's genome trees, twice: zss "
+        "(Zhang-Shasha, unit costs) and the paper's top-down distance (whole subtrees "
+        "inserted or deleted), the measure of the paper's figures.",
         "",
         "| condition | runs | status | last generation | evaluations "
-        "| best fitness so far at the end (m) | diversity at the end |",
-        "| --- | --- | --- | --- | --- | --- | --- |",
+        "| best fitness so far at the end (m) | diversity at the end: zss "
+        "| diversity at the end: paper's TED |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in conditions:
         runs = c.runs
@@ -144,7 +149,8 @@ def _conditions_table(conditions: Sequence[Condition]) -> list[str]:
             f"| {_span([r.last_generation for r in runs])} "
             f"| {_span([int(r.evaluations[-1]) for r in runs])} "
             f"| {_estimate(_final(runs, 'best_so_far'))} "
-            f"| {_estimate(_final(runs, 'diversity'))} |"
+            f"| {_estimate(_final(runs, 'diversity'))} "
+            f"| {_estimate(_final(runs, 'diversity_paper'))} |"
         )
     lines.append("")
     return lines
@@ -187,7 +193,8 @@ def _comparisons(conditions: Sequence[Condition]) -> list[str]:
                 if axis == "generation"
                 else "the largest evaluation count both reach"
             )
-            lines += [f"### {METRIC_NAMES[metric].capitalize()} at {where}", ""]
+            name = METRIC_NAMES[metric]
+            lines += [f"### {name[:1].upper()}{name[1:]} at {where}", ""]
             found = compare_conditions(conditions, metric=metric, axis=axis)
             if found:
                 lines += _comparison_rows(found)
@@ -212,8 +219,9 @@ def _data(conditions: Sequence[Condition]) -> list[str]:
         "",
         "`generations.csv`: one row per run and generation: run id, name, seed, status, "
         f"condition and its keys{with_keys}, then the generation's evaluations so far, best, "
-        "mean and standard deviation of the population's fitness, best fitness so far and "
-        "diversity (empty until computed), full precision.",
+        "mean and standard deviation of the population's fitness, best fitness so far, "
+        "`diversity` (zss) and `diversity_paper` (the paper's top-down TED; empty until "
+        "computed, and for generations recorded before it was stored), full precision.",
         "",
     ]
 

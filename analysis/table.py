@@ -25,6 +25,7 @@ COLUMNS: Final = (
     "std",
     "best_so_far",
     "diversity",
+    "diversity_paper",
 )
 """The per-generation columns, after ``run_id, name, seed, status, condition`` and the
 condition's keys."""

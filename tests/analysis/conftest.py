@@ -108,6 +108,7 @@ def make_run(
     best_so_far: Sequence[float] = (1.0, 2.0),
     evaluations: Sequence[float] | None = None,
     diversity: Sequence[float] | None = None,
+    diversity_paper: Sequence[float] | None = None,
     status: str = "finished",
 ) -> RunData:
     """A run without a database, for the pure functions."""
@@ -129,4 +130,7 @@ def make_run(
         std=np.zeros(size),
         best_so_far=values,
         diversity=np.asarray(diversity if diversity is not None else [5.0] * size, dtype=float),
+        diversity_paper=np.asarray(
+            diversity_paper if diversity_paper is not None else [6.5] * size, dtype=float
+        ),
     )

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -54,6 +55,8 @@ def test_a_dataset_holds_exactly_the_rows_db_returns(study_url: str) -> None:
         assert run.best.tolist() == [s.best for s in stats]
         assert run.mean.tolist() == [s.mean for s in stats]
         assert run.diversity.tolist() == [s.diversity for s in stats]
+        assert run.diversity_paper.tolist() == [s.diversity_paper for s in stats]
+        assert np.isfinite(run.diversity_paper).all()  # stored for every generation
         assert run.status == "finished" and not run.in_progress
 
 

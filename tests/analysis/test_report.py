@@ -36,16 +36,30 @@ def test_a_report_writes_every_file_and_says_where(study_url: str, tmp_path: Pat
     assert (written.runs, written.conditions, written.in_progress) == (4, 2, ())
     files = _files(out)
     assert sorted(files) == sorted(REPORT_FILES)
-    for name in ("fitness_generations.svg", "diversity_generations.svg"):
+    assert {"diversity_generations.svg", "diversity_paper_generations.svg"} <= set(files)
+    for name in (
+        "fitness_generations.svg",
+        "diversity_generations.svg",
+        "diversity_paper_generations.svg",
+    ):
         assert _lines(files[name]) == {LABELS[0]: 3, LABELS[1]: 3}  # generations 0-2
     # Over evaluations: learning 1 at 4, 8, 12; learning 2 at 8, 16, 24, and at 12 too
     # (read off the common grid, between its generations 0 and 1).
-    for name in ("fitness_evaluations.svg", "diversity_evaluations.svg"):
+    for name in (
+        "fitness_evaluations.svg",
+        "diversity_evaluations.svg",
+        "diversity_paper_evaluations.svg",
+    ):
         assert _lines(files[name]) == {LABELS[0]: 3, LABELS[1]: 4}
     summary = files["summary.md"].decode()
     assert f"| {LABELS[0]} | 2 (1-2) | 2 finished |" in summary
     assert f"| {LABELS[1]} | 2 (3-4) | 2 finished |" in summary
     assert "Mann-Whitney" in summary and "| generation 2 | 2 vs 2 |" in summary
+    # both diversity measures, named: a column each, a comparison section each
+    assert "| diversity at the end: zss | diversity at the end: paper's TED |" in summary
+    assert "### Diversity (tree edit distance, zss) at the last generation" in summary
+    assert "### Diversity (the paper's top-down TED) at the last generation" in summary
+    assert "top-down TED (paper)" in files["diversity_paper_generations.svg"].decode()
     for name in REPORT_FILES[2:]:
         assert f"]({name})" in summary
     assert "in progress" not in summary
@@ -108,7 +122,7 @@ def test_the_installed_command_writes_a_report(study_url: str, tmp_path: Path) -
     done = run_cli("report", "--db", study_url, "--runs", "1-4", "--out", str(tmp_path / "r"))
     assert done.returncode == 0, done.stderr
     assert done.stdout == (
-        f"wrote {tmp_path / 'r' / 'summary.md'}, generations.csv and 4 figures: "
+        f"wrote {tmp_path / 'r' / 'summary.md'}, generations.csv and 6 figures: "
         "4 runs in 2 conditions\n"
     )
 

@@ -28,7 +28,7 @@ finite = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False)
 def test_per_generation_means_are_those_of_the_db_rows(study_url: str) -> None:
     rows = stats_of(study_url)
     for condition in group_conditions(load_dataset(study_url).runs):
-        for metric in ("best_so_far", "best", "mean", "diversity"):
+        for metric in ("best_so_far", "best", "mean", "diversity", "diversity_paper"):
             band = over_generations(condition, metric)
             assert band.x.tolist() == [0, 1, 2] and band.n.tolist() == [2, 2, 2]
             for g in range(3):

@@ -28,12 +28,14 @@ def test_one_row_per_run_and_generation_with_the_db_values(study_url: str) -> No
         "std",
         "best_so_far",
         "diversity",
+        "diversity_paper",
     ]
     assert len(table) == sum(len(stats) for stats in rows.values()) == 12
     for row in table:
         stat = rows[int(row["run_id"])][int(row["generation"])]
         assert float(row["best_so_far"]) == stat.best_so_far  # full precision
         assert float(row["diversity"]) == stat.diversity
+        assert float(row["diversity_paper"]) == stat.diversity_paper
         assert int(row["evaluations"]) == stat.evaluations
     first = table[0]
     assert (first["condition"], first["survivor_selection"], first["learning_budget"]) == (
