@@ -11,7 +11,7 @@ from mujoco import rollout
 
 import robot
 from worker import collision
-from worker.presets import PRESETS
+from worker.presets import PRESETS, get_preset
 from worker.simulation import control_table, simulator_for
 
 
@@ -117,27 +117,54 @@ def learn_robot(*, pairs: int = 10, seed: int = 0) -> robot.Genome:
     raise ValueError(f"pairs: no random genome with {pairs} distinct hinges found")
 
 
-def bench_learn(*, seed: int = 0, budget: int = 30) -> dict[str, object]:
-    """Optimizer time against simulation time for one robot's learning run (``fast``)."""
+def bench_learn(*, seed: int = 0, budget: int = 30, preset: str = "paper") -> dict[str, object]:
+    """Optimizer time per sample against simulation time per sample for one robot's learning.
+
+    The goal (optimizer <= 5 % of simulation) is stated for the ``paper`` physics, whose
+    30-s trials are what the paper's robots paid for each sample.  Both wall seconds (what
+    ``learn`` records) and CPU seconds of this process are given: on a shared machine the
+    wall clock mostly measures the neighbours, CPU time the work itself.
+    """
     from worker.learning import LearningSettings, learn
 
     genome = learn_robot(seed=seed)
     body = robot.develop(genome)
-    sim = simulator_for(body, PRESETS["fast"])
+    sim = simulator_for(body, get_preset(preset))
     settings = LearningSettings(budget=budget)
-    result = learn(
-        lambda x: sim.evaluate(x).fitness, robot.parameters(genome), settings=settings, seed=seed
-    )
-    ratio = result.optimizer_seconds / result.simulation_seconds
+    simulation_cpu = 0.0
+
+    def objective(x: np.ndarray) -> float:
+        nonlocal simulation_cpu
+        started = time.process_time()
+        fitness = sim.evaluate(x).fitness
+        simulation_cpu += time.process_time() - started
+        return fitness
+
+    started = time.process_time()
+    result = learn(objective, robot.parameters(genome), settings=settings, seed=seed)
+    optimizer_cpu = time.process_time() - started - simulation_cpu
+    # Per evaluation, x0 included (it needs no suggestion), for both: the ratio is the share.
+    per_sample = {
+        "optimizer_seconds_per_sample": round(result.optimizer_seconds / budget, 4),
+        "simulation_seconds_per_sample": round(result.simulation_seconds / budget, 4),
+        "ratio_optimizer_to_simulation": round(
+            result.optimizer_seconds / result.simulation_seconds, 4
+        ),
+        "cpu_optimizer_seconds_per_sample": round(optimizer_cpu / budget, 4),
+        "cpu_simulation_seconds_per_sample": round(simulation_cpu / budget, 4),
+        "cpu_ratio_optimizer_to_simulation": round(optimizer_cpu / simulation_cpu, 4),
+    }
     return {
         "robot": {"modules": body.size, "hinges": body.hinge_count, "parameters": sim.dimension},
-        "preset": "fast",
+        "preset": preset,
+        "duration_s": sim.preset.duration,
         "samples": budget,
-        "n_candidates": settings.n_candidates,
-        "simulation_seconds": round(result.simulation_seconds, 3),
-        "optimizer_seconds": round(result.optimizer_seconds, 3),
-        "optimizer_ms_per_sample": round(1000 * result.optimizer_seconds / budget, 2),
-        "ratio_optimizer_to_simulation": round(ratio, 4),
+        "learning": {
+            "n_warmup": settings.n_warmup,
+            "n_starts": settings.n_starts,
+            "n_steps": settings.n_steps,
+        },
+        **per_sample,
         "goal": 0.05,
         "first_sample": result.samples[0].fitness,
         "best": result.best_fitness,
