@@ -674,12 +674,12 @@ def record_result(session: Session, run_id: int, robot_id: int, result: RobotRes
     return record_results(session, run_id, [(robot_id, result)])[0]
 
 
-def _claim_result(session: Session, run_id: int, robot_id: int, result: RobotResult) -> bool:
+def _claim_result(session: Session, run_id: int, robot_id: int, values: dict[str, Any]) -> bool:
     """The robot's row takes the result if it is still pending; False if it was not."""
     stmt = (
         update(Robot)
         .where(Robot.run_id == run_id, Robot.robot_id == robot_id, Robot.status == "pending")
-        .values(**_result_values(result, utcnow()))
+        .values(**values)
         .execution_options(synchronize_session=False)
     )
     if _rowcount(session.execute(stmt)) == 1:
@@ -699,13 +699,15 @@ def record_results(
     transaction: when results arrive in bursts, one commit for all of them saves a disk
     flush per robot (the dominant cost on PostgreSQL), and the samples of every robot that
     took its result go in as one multi-row insert instead of one statement per robot."""
-    taken = [_claim_result(session, run_id, robot_id, result) for robot_id, result in results]
-    samples = [
-        row
-        for (robot_id, result), fresh in zip(results, taken, strict=True)
-        if fresh
-        for row in _sample_rows(run_id, robot_id, result)
+    # Every value is checked before any row is claimed, so bad input leaves nothing written.
+    now = utcnow()
+    checked = [
+        (robot_id, _result_values(result, now), _sample_rows(run_id, robot_id, result))
+        for robot_id, result in results
     ]
+    taken = [_claim_result(session, run_id, robot_id, values) for robot_id, values, _ in checked]
+    rows_of = [rows for _, _, rows in checked]
+    samples = [row for rows, fresh in zip(rows_of, taken, strict=True) if fresh for row in rows]
     if samples:
         session.execute(insert(Sample), samples)
     return taken
@@ -752,13 +754,15 @@ def best_robots(session: Session, run_id: int, *, limit: int = 10) -> list[Robot
 def robot_samples(session: Session, run_id: int, robot_id: int) -> list[SampleRow]:
     """A robot's learning samples in evaluation order: its learning curve."""
     stmt = (
-        select(Sample.idx, Sample.params, Sample.fitness)
+        select(Sample.idx, Sample.params, Sample.fitness, Sample.zeroed_by)
         .where(Sample.run_id == run_id, Sample.robot_id == robot_id)
         .order_by(Sample.idx)
     )
     return [
-        SampleRow(idx=idx, params=tuple(float(p) for p in params), fitness=fitness)
-        for idx, params, fitness in session.execute(stmt)
+        SampleRow(
+            idx=idx, params=tuple(float(p) for p in params), fitness=fitness, zeroed_by=rule
+        )
+        for idx, params, fitness, rule in session.execute(stmt)
     ]
 
 

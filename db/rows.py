@@ -83,6 +83,7 @@ class SampleRow:
     idx: int
     params: tuple[float, ...]
     fitness: float
+    zeroed_by: str | None = None
 
 
 @dataclass(frozen=True, slots=True)

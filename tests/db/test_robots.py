@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from dataclasses import replace
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -134,6 +135,29 @@ def test_record_result_exactly_once(
         (2, (0.2, 0.2), -0.5),
     ]
     assert [r.robot_id for r in pending] == [1]
+
+
+def test_samples_record_which_fitness_rule_zeroed_them(
+    sessions: db.SessionFactory, make_run: Callable[..., int]
+) -> None:
+    run_id = make_run()
+    zeroed = replace(result(0.0), sample_zeroed_by=["outliers", None, "fall"])
+    with sessions() as session:
+        db.add_robots(session, run_id, robots(0, 1, 2))
+        assert db.record_results(session, run_id, [(0, zeroed), (1, result())]) == [True, True]
+        session.commit()
+        assert [s.zeroed_by for s in db.robot_samples(session, run_id, 0)] == [
+            "outliers",
+            None,
+            "fall",
+        ]
+        assert [s.zeroed_by for s in db.robot_samples(session, run_id, 1)] == [None] * 3
+        with pytest.raises(ValueError, match="sample_zeroed_by: expected one entry per sample"):
+            db.record_result(session, run_id, 2, replace(result(), sample_zeroed_by=["fall"]))
+        with pytest.raises(ValueError, match=r"sample_zeroed_by\[1\]: must be None or one of"):
+            db.record_result(
+                session, run_id, 2, replace(result(), sample_zeroed_by=[None, "ice", None])
+            )
 
 
 def test_failed_result(sessions: db.SessionFactory, make_run: Callable[..., int]) -> None:
