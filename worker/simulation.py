@@ -113,6 +113,16 @@ class Simulator:
         """Forward displacement (m) of the core along +x; ``start_offset`` shifts the start."""
         return self._run(params, start_offset, None)
 
+    def step_controls(self, params: Sequence[float] | FloatArray) -> FloatArray:
+        """The ctrl of every step as the evaluation sets it (0 before the first call), for
+        ``mujoco.rollout`` of the very same motion."""
+        table = control_table(self.robot, np.asarray(params, dtype=np.float64), self.preset)
+        controls = np.zeros((self.schedule.steps, self.robot.model.nu))
+        bounds = [*self.schedule.control, self.schedule.steps]
+        for k in range(len(self.schedule.control)):
+            controls[bounds[k] : bounds[k + 1]] = table[k]
+        return controls
+
     def trajectory(self, params: Sequence[float] | FloatArray) -> FloatArray:
         """qpos, qvel and the contact count after every block of steps between events, for
         tests that compare whole trajectories."""

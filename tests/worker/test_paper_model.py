@@ -148,3 +148,22 @@ def test_mjcf_keeps_the_papers_surface_with_normalised_data() -> None:
     field = paper_terrain("rough")
     heights = loaded.hfield_data * loaded.hfield_size[0, 2] + loaded.geom("ground").pos[2]
     np.testing.assert_allclose(heights, field.heights.ravel(), atol=1e-6)
+
+
+def test_step_controls_replay_the_evaluation_in_mujoco_rollout() -> None:
+    from mujoco import rollout
+
+    genome = Genome(core=Core(front=Hinge(front=Brick()), sides=Hinge()))
+    sim = simulator_for(robot.develop(genome), FAST.with_duration(1.0))
+    params = robot.parameters(genome)
+    controls = sim.step_controls(params)
+    assert not controls[: sim.schedule.control[0]].any()  # ctrl 0 until the first call
+    result = sim.evaluate(params)
+    model, data = sim.robot.model, mujoco.MjData(sim.robot.model)
+    data.qpos[:] = sim.robot.start_qpos
+    mujoco.mj_forward(model, data)
+    state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+    mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    states, _ = rollout.rollout(model, data, state[None], controls[None])
+    x_end = states[0, -1, 1 + 0]  # FULLPHYSICS starts with time, then qpos
+    assert x_end - sim.robot.start_qpos[0] == result.displacement
