@@ -72,6 +72,7 @@ def test_serve_launches_drives_and_reports_a_run_then_stops_cleanly(tmp_path) ->
             assert [g["generation"] for g in generations] == [0, 1, 2]
             assert [g["evaluations"] for g in generations] == [8, 16, 24]
             assert all(g["diversity"] is not None for g in generations)
+            assert all(g["diversity_paper"] is not None for g in generations)
             assert generations[-1]["best_so_far"] == done["best_so_far"]
         process.send_signal(signal.SIGTERM)
         _, stderr = process.communicate(timeout=15)
