@@ -4,7 +4,17 @@ Pure Python and numpy: nothing here knows about MuJoCo, the database or Ray, so 
 other package can depend on it and it can be tested in milliseconds.
 """
 
-from robot.body import DEFAULT_MAX_SIZE, Body, PlacedModule, body_size, develop, mirror_module
+from robot.body import (
+    Body,
+    PlacedModule,
+    UnbuiltModule,
+    UnbuiltReason,
+    body_size,
+    describe_unbuilt,
+    develop,
+    mirror_module,
+)
+from robot.edits import insert_module, remove_module
 from robot.errors import GenomeError
 from robot.genome import (
     Brick,
@@ -20,11 +30,23 @@ from robot.genome import (
 )
 from robot.operators import MutationSettings, RandomGenomeSettings, mutate, random_genome
 from robot.serialization import FORMAT, dumps, from_dict, loads, to_dict
+from robot.size import (
+    GENOME_SIZE_LIMIT,
+    INITIAL_SIZE_RANGE,
+    MAX_BUILT_MODULES,
+    PAPER_MAX_MODULES,
+    add_size_limit,
+    genome_hinge_count,
+    genome_size,
+)
 from robot.tree import LabelledTree, labelled_tree
 
 __all__ = [
-    "DEFAULT_MAX_SIZE",
     "FORMAT",
+    "GENOME_SIZE_LIMIT",
+    "INITIAL_SIZE_RANGE",
+    "MAX_BUILT_MODULES",
+    "PAPER_MAX_MODULES",
     "Body",
     "Brick",
     "Core",
@@ -37,17 +59,25 @@ __all__ = [
     "Node",
     "PlacedModule",
     "RandomGenomeSettings",
+    "UnbuiltModule",
+    "UnbuiltReason",
+    "add_size_limit",
     "body_size",
+    "describe_unbuilt",
     "develop",
     "dumps",
     "from_dict",
+    "genome_hinge_count",
+    "genome_size",
     "hinges",
+    "insert_module",
     "labelled_tree",
     "loads",
     "mirror_module",
     "mutate",
     "parameters",
     "random_genome",
+    "remove_module",
     "to_dict",
     "walk",
     "with_parameters",

@@ -1,8 +1,10 @@
 """Development: a genome grows into a body of modules placed on a 3-D grid.
 
-The grid is what makes a body buildable: each module fills one cell, so two modules in one
-cell cannot both exist. Placement uses integer rotation matrices so cells are exact; the
-worker turns the same frames into metres. The ``sides`` subtree is built on the core's left,
+Each module fills one cell of the grid, so two modules in one cell cannot both exist: as in
+the paper's builder, the one met first is built and the other is skipped with its subtree,
+but stays in the genome (it counts for the size rule, diversity and mutation). Placement
+uses integer rotation matrices so cells are exact; the worker turns the same frames into
+metres. The ``sides`` subtree is built on the core's left,
 then mirrored onto its right by swapping left and right all the way down and mapping each
 rotation r to -r, which is exactly the reflection of the left copy in the x-z plane (a test
 proves it).
@@ -10,17 +12,19 @@ proves it).
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass, replace
+from typing import Literal, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
 
-from robot.errors import GenomeError
-from robot.genome import Brick, Genome, Hinge, Module, Path, children, hinges, path_text
-
-DEFAULT_MAX_SIZE = 20
+from robot.genome import Brick, Core, Genome, Hinge, Module, Node, Path, children, hinges, path_text
+from robot.size import MAX_BUILT_MODULES, genome_size
 
 IntMatrix = npt.NDArray[np.int64]
+Cell: TypeAlias = tuple[int, int, int]
+UnbuiltReason: TypeAlias = Literal["cell taken", "size cap", "parent not built"]
 
 
 def _rz(deg: int) -> IntMatrix:
@@ -64,7 +68,7 @@ class PlacedModule:
     parent: int | None
     slot: str | None
     rotation: int
-    cell: tuple[int, int, int]
+    cell: Cell
     orientation: tuple[int, ...]
     hinge_index: int | None
     mirrored: bool
@@ -74,12 +78,34 @@ class PlacedModule:
         return np.array(self.orientation, dtype=np.int64).reshape(3, 3)
 
 
+@dataclass(frozen=True, slots=True, kw_only=True)
+class UnbuiltModule:
+    """A genome module the builder skipped: it stays in the genome but not in the body.
+
+    ``reason`` is ``"cell taken"`` (another module already fills ``cell``, named by
+    ``taken_by``), ``"size cap"`` (the body already had its maximum of modules) or
+    ``"parent not built"`` (an ancestor was skipped, so the builder never reached it;
+    ``cell`` is then None).
+    """
+
+    path: str
+    kind: str
+    reason: UnbuiltReason
+    cell: Cell | None = None
+    taken_by: str | None = None
+
+
 @dataclass(frozen=True, slots=True)
 class Body:
-    """The developed robot, modules in pre-order (a parent precedes its children)."""
+    """The developed robot: the built modules in pre-order (a parent precedes its children).
+
+    ``unbuilt`` lists the genome's modules (each mirror copy apart) that were not built, in
+    the order the builder met them; ``size + len(unbuilt)`` is the genome's size.
+    """
 
     modules: tuple[PlacedModule, ...]
     mirror_phase: str
+    unbuilt: tuple[UnbuiltModule, ...] = ()
 
     @property
     def size(self) -> int:
@@ -91,7 +117,8 @@ class Body:
 
     @property
     def parameter_pairs(self) -> int:
-        """Distinct (amplitude, phase) pairs: the learner's dimension is twice this."""
+        """Distinct (amplitude, phase) pairs of built hinges: a hinge and its mirror image
+        share one, and an unbuilt hinge's pair drives nothing."""
         indices = {m.hinge_index for m in self.modules if m.hinge_index is not None}
         return len(indices)
 
@@ -116,99 +143,201 @@ def mirror_module(node: Module) -> Module:
     )
 
 
-def _subtree_size(node: Module | None) -> int:
-    if node is None:
-        return 0
-    return 1 + sum(_subtree_size(child) for _, child in children(node))
-
-
 def body_size(genome: Genome) -> int:
-    """Modules of the developed body, computed without placing them (the core counts)."""
-    core = genome.core
-    return 1 + _subtree_size(core.front) + _subtree_size(core.back) + 2 * _subtree_size(core.sides)
+    """The genome's size as the paper's size rule counts it (:func:`robot.size.genome_size`).
+
+    The old name stays for its callers; it is the size of the body only when every module
+    is built. What was built is :attr:`Body.size`.
+    """
+    return genome_size(genome)
 
 
-def develop(genome: Genome, *, max_size: int = DEFAULT_MAX_SIZE) -> Body:
-    """Place every module; refuse a body over ``max_size`` or with two modules in a cell."""
-    if max_size < 1:
-        raise ValueError(f"max_size: must be at least 1, got {max_size}")
-    size = body_size(genome)
-    if size > max_size:
-        raise GenomeError("core", f"body has {size} modules, over the size cap of {max_size}")
+@dataclass(frozen=True, slots=True)
+class _Site:
+    """A module the builder has placed, with what its children are placed from."""
 
+    node: Node
+    path: Path
+    mirrored: bool
+    frame: IntMatrix
+    cell: Cell
+    label: str
+    parent: int | None
+    slot: str | None
+    rotation: int
+
+
+# The core's children in the order the paper's builder meets them: its genotype's insertion
+# order as the reference mapping writes it (left, right, front-back = robofarm back, front,
+# sides), the mirrored pair's first copy on the left, then the mirror copy on the right
+# (body_genotype_direct.py:45-61). Each entry: genome slot, physical face, mirror copy.
+_CORE_BUILD_ORDER: tuple[tuple[str, str, bool], ...] = (
+    ("back", "back", False),
+    ("front", "front", False),
+    ("sides", "left", False),
+    ("sides", "right", True),
+)
+# The order in which Body.modules lists a module's children, by physical face: the order of
+# the depth-first builder robofarm had before, so that a body without collisions lists its
+# modules (and the worker numbers its MuJoCo bodies) exactly as before.
+_CORE_LIST_ORDER: tuple[str, ...] = ("front", "back", "left", "right")
+_MIRROR_SLOT = {"left": "right", "right": "left"}
+
+
+def _build_slots(site: _Site) -> tuple[tuple[str, str, bool], ...]:
+    """A placed module's children in build order: genome slot, physical face, mirror copy.
+
+    A brick's children come in genome slot order even in a mirror copy, where each lands on
+    the mirrored face: the paper's builder walks the genotype's own children and only turns
+    the direction it attaches them to (body_genotype_direct.py:45-51).
+    """
+    if isinstance(site.node, Core):
+        return _CORE_BUILD_ORDER
+    return tuple(
+        (slot, _MIRROR_SLOT.get(slot, slot) if site.mirrored else slot, site.mirrored)
+        for slot in site.node.slots
+    )
+
+
+def develop(genome: Genome, *, max_modules: int = MAX_BUILT_MODULES) -> Body:
+    """Place the genome's modules on the grid as the paper's builder does; never refuse one.
+
+    Breadth first from the core, children in the paper's order: a module whose cell is
+    already taken, or that arrives once ``max_modules`` modules (core included) are built,
+    is skipped together with its whole subtree, whose modules the builder never reaches
+    (``body_genotype_direct.py:42-61``). Skipped modules stay in the genome and are listed in
+    :attr:`Body.unbuilt`; so which of two modules competing for one cell is built depends on
+    this order, the paper's.
+    """
+    if max_modules < 1:
+        raise ValueError(f"max_modules: must be at least 1, got {max_modules}")
     hinge_ids: dict[Path, int] = {path: i for i, (path, _) in enumerate(hinges(genome))}
-    modules: list[PlacedModule] = [
-        PlacedModule(
-            index=0,
-            kind="core",
+    identity = np.eye(3, dtype=np.int64)
+    sites: list[_Site] = [
+        _Site(
+            node=genome.core,
+            path=(),
+            mirrored=False,
+            frame=identity,
+            cell=(0, 0, 0),
+            label="core",
             parent=None,
             slot=None,
             rotation=0,
-            cell=(0, 0, 0),
-            orientation=tuple(np.eye(3, dtype=np.int64).ravel().tolist()),
-            hinge_index=None,
-            mirrored=False,
-            path="core",
         )
     ]
-    occupied: dict[tuple[int, int, int], str] = {(0, 0, 0): "core"}
-    identity = np.eye(3, dtype=np.int64)
-
-    def place(
-        node: Module,
-        genome_path: Path,
-        parent: int,
-        parent_frame: IntMatrix,
-        parent_cell: tuple[int, int, int],
-        slot: str,
-        mirrored: bool,
-    ) -> None:
-        slot_frame = parent_frame @ SLOT_FRAMES[slot]
-        step = slot_frame[:, 0]
-        cell = (
-            parent_cell[0] + int(step[0]),
-            parent_cell[1] + int(step[1]),
-            parent_cell[2] + int(step[2]),
-        )
-        label = path_text(genome_path) + (" (mirror copy)" if mirrored else "")
-        if cell in occupied:
-            raise GenomeError(
-                label, f"module would fill cell {cell}, already taken by {occupied[cell]}"
+    built_children: dict[int, dict[str, int]] = {0: {}}
+    occupied: dict[Cell, str] = {(0, 0, 0): "core"}
+    unbuilt: list[UnbuiltModule] = []
+    queue: deque[int] = deque([0])
+    while queue:
+        site_id = queue.popleft()
+        site = sites[site_id]
+        for genome_slot, face, mirrored in _build_slots(site):
+            child: Module | None = getattr(site.node, genome_slot)
+            if child is None:
+                continue
+            path = (*site.path, genome_slot)
+            label = _label(path, mirrored)
+            slot_frame = site.frame @ SLOT_FRAMES[face]
+            step = slot_frame[:, 0]
+            cell = (
+                site.cell[0] + int(step[0]),
+                site.cell[1] + int(step[1]),
+                site.cell[2] + int(step[2]),
             )
-        occupied[cell] = label
-        frame = slot_frame @ rx(node.rotation)
-        hinge_index = None
-        if isinstance(node, Hinge):
-            hinge_index = hinge_ids[genome_path]
-        index = len(modules)
+            if cell in occupied:
+                unbuilt.append(
+                    UnbuiltModule(
+                        path=label,
+                        kind=child.kind,
+                        reason="cell taken",
+                        cell=cell,
+                        taken_by=occupied[cell],
+                    )
+                )
+                unbuilt.extend(_descendants(child, path, mirrored))
+                continue
+            if len(occupied) >= max_modules:
+                unbuilt.append(
+                    UnbuiltModule(path=label, kind=child.kind, reason="size cap", cell=cell)
+                )
+                unbuilt.extend(_descendants(child, path, mirrored))
+                continue
+            rotation = (360 - child.rotation) % 360 if mirrored else child.rotation
+            occupied[cell] = label
+            child_id = len(sites)
+            sites.append(
+                _Site(
+                    node=child,
+                    path=path,
+                    mirrored=mirrored,
+                    frame=slot_frame @ rx(rotation),
+                    cell=cell,
+                    label=label,
+                    parent=site_id,
+                    slot=face,
+                    rotation=rotation,
+                )
+            )
+            built_children[site_id][face] = child_id
+            built_children[child_id] = {}
+            queue.append(child_id)
+
+    modules: list[PlacedModule] = []
+    index_of: dict[int, int] = {}
+    stack = [0]
+    while stack:
+        site_id = stack.pop()
+        site = sites[site_id]
+        index_of[site_id] = len(modules)
         modules.append(
             PlacedModule(
-                index=index,
-                kind=node.kind,
-                parent=parent,
-                slot=slot,
-                rotation=node.rotation,
-                cell=cell,
-                orientation=tuple(frame.ravel().tolist()),
-                hinge_index=hinge_index,
-                mirrored=mirrored,
-                path=label,
+                index=len(modules),
+                kind=site.node.kind,
+                parent=None if site.parent is None else index_of[site.parent],
+                slot=site.slot,
+                rotation=site.rotation,
+                cell=site.cell,
+                orientation=tuple(site.frame.ravel().tolist()),
+                hinge_index=hinge_ids[site.path] if isinstance(site.node, Hinge) else None,
+                mirrored=site.mirrored,
+                path=site.label,
             )
         )
-        for child_slot, child in children(node):
-            # A mirrored copy's paths still name the genome node it was built from.
-            source_slot = _MIRROR_SLOT.get(child_slot, child_slot) if mirrored else child_slot
-            place(child, (*genome_path, source_slot), index, frame, cell, child_slot, mirrored)
-
-    core = genome.core
-    if core.front is not None:
-        place(core.front, ("front",), 0, identity, (0, 0, 0), "front", False)
-    if core.back is not None:
-        place(core.back, ("back",), 0, identity, (0, 0, 0), "back", False)
-    if core.sides is not None:
-        place(core.sides, ("sides",), 0, identity, (0, 0, 0), "left", False)
-        place(mirror_module(core.sides), ("sides",), 0, identity, (0, 0, 0), "right", True)
-    return Body(modules=tuple(modules), mirror_phase=genome.mirror_phase)
+        faces = _CORE_LIST_ORDER if isinstance(site.node, Core) else site.node.slots
+        kids = built_children[site_id]
+        stack.extend(kids[face] for face in reversed(faces) if face in kids)
+    return Body(modules=tuple(modules), mirror_phase=genome.mirror_phase, unbuilt=tuple(unbuilt))
 
 
-_MIRROR_SLOT = {"left": "right", "right": "left"}
+def _label(path: Path, mirrored: bool) -> str:
+    """The path users see: a mirror copy still names the genome node it was built from."""
+    return path_text(path) + (" (mirror copy)" if mirrored else "")
+
+
+def _descendants(node: Module, path: Path, mirrored: bool) -> list[UnbuiltModule]:
+    """The subtree below a skipped module, in pre-order: the builder never reaches it."""
+    out: list[UnbuiltModule] = []
+    for slot, child in children(node):
+        child_path = (*path, slot)
+        label = _label(child_path, mirrored)
+        out.append(UnbuiltModule(path=label, kind=child.kind, reason="parent not built"))
+        out.extend(_descendants(child, child_path, mirrored))
+    return out
+
+
+def describe_unbuilt(unbuilt: tuple[UnbuiltModule, ...]) -> str:
+    """One line for people: the skipped modules with their reason, and how many modules
+    below them were skipped with them ("" when everything was built)."""
+    if not unbuilt:
+        return ""
+    roots = [u for u in unbuilt if u.reason != "parent not built"]
+    parts = [
+        f"{u.path} (cell taken by {u.taken_by})" if u.taken_by else f"{u.path} ({u.reason})"
+        for u in roots
+    ]
+    below = len(unbuilt) - len(roots)
+    noun = "module" if len(unbuilt) == 1 else "modules"
+    text = f"{len(unbuilt)} genome {noun} not built: " + ", ".join(parts)
+    return text + (f", and {below} below them" if below else "")

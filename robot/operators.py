@@ -1,8 +1,10 @@
-"""Random genomes and mutation, every choice drawn from a caller's ``numpy.random.Generator``.
+"""Random genomes and mutation as the paper's code makes them, every choice drawn from a
+caller's ``numpy.random.Generator``.
 
-Both operators only ever return genomes that develop (no two modules in a cell, within the
-size cap): a candidate that would not is redrawn from the same generator, so the outcome is
-still a pure function of the generator's state.
+Neither operator looks at the grid: as in the paper, a genome may hold modules whose cell is
+taken or that come after the builder's cap; they stay in the genome, count for its size and
+can be built again once a mutation frees their cell. The only limit is the paper's size
+rule (:mod:`robot.size`). The outcome is a pure function of the generator's state.
 """
 
 from __future__ import annotations
@@ -11,31 +13,29 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from robot.body import DEFAULT_MAX_SIZE, body_size, develop
-from robot.errors import GenomeError
+from robot.edits import insert_module, remove_module
 from robot.genome import (
     ROTATIONS,
     Brick,
-    Core,
     Genome,
     Hinge,
     MirrorPhase,
     Module,
-    Path,
-    children,
-    get_node,
     hinges,
     set_node,
     walk,
 )
+from robot.size import GENOME_SIZE_LIMIT, INITIAL_SIZE_RANGE, genome_size
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RandomGenomeSettings:
-    """The paper's initial population: 15 to 20 modules, half bricks, half hinges."""
+    """The paper's initial genomes: grown to a target size drawn from ``min_size`` to
+    ``max_size`` (both included; the paper's ``rng.integers(15, 20)``), half bricks and half
+    hinges."""
 
-    min_size: int = 15
-    max_size: int = DEFAULT_MAX_SIZE
+    min_size: int = INITIAL_SIZE_RANGE[0]
+    max_size: int = INITIAL_SIZE_RANGE[1]
     hinge_probability: float = 0.5
 
     def __post_init__(self) -> None:
@@ -51,14 +51,19 @@ class RandomGenomeSettings:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class MutationSettings:
-    """The paper's mutation: parameter noise, then one body operator."""
+    """The paper's mutation: parameter noise, then one body operator.
+
+    ``max_size`` is the size rule of the add operator: additions that leave the genome
+    larger are drawn again (21, the paper's ``size < 20 * 1.1``). Removal and the phase
+    toggle are always kept, as in the paper.
+    """
 
     sigma: float = 0.1
     p_add: float = 0.45
     p_remove: float = 0.45
     p_toggle_phase: float = 0.10
     max_changed: int = 3
-    max_size: int = DEFAULT_MAX_SIZE
+    max_size: int = GENOME_SIZE_LIMIT
     hinge_probability: float = 0.5
     max_tries: int = 200
 
@@ -81,6 +86,8 @@ class MutationSettings:
 
 
 def _new_module(rng: np.random.Generator, hinge_probability: float) -> Module:
+    """A module of the paper's ``choose_random_module``: any rotation; a hinge gets a new
+    (amplitude, phase) pair drawn from U(0, 1) (``brain_genotype_simple.py:50-53``)."""
     rotation = int(ROTATIONS[int(rng.integers(len(ROTATIONS)))])
     if rng.random() < hinge_probability:
         amplitude, phase = rng.random(2)
@@ -88,69 +95,62 @@ def _new_module(rng: np.random.Generator, hinge_probability: float) -> Module:
     return Brick(rotation=rotation)
 
 
-def _develops(genome: Genome, max_size: int) -> bool:
-    try:
-        develop(genome, max_size=max_size)
-    except GenomeError:
-        return False
-    return True
-
-
 def random_genome(rng: np.random.Generator, settings: RandomGenomeSettings | None = None) -> Genome:
-    """Grow a robot module by module in random free slots up to a random target size."""
+    """Grow a genome module by module, each in a uniformly chosen free slot of the tree,
+    until its size reaches a random target, then draw the phase flag.
+
+    As in the paper (``body_genotype_direct.py:399-411``) the sides subtree's free slots
+    count once, a module lands in its slot whatever cell it would fill, and one added last
+    in ``sides`` counts twice, so the size can end one above the target.
+    """
     settings = settings or RandomGenomeSettings()
     target = int(rng.integers(settings.min_size, settings.max_size + 1))
-    genome = Genome(mirror_phase="same" if rng.random() < 0.5 else "opposite")
-    while body_size(genome) < target:
+    genome = Genome()
+    while genome_size(genome) < target:
         free = [
-            (path, slot)
+            (*path, slot)
             for path, node in walk(genome)
             for slot in node.slots
             if getattr(node, slot) is None
         ]
-        placed = False
-        for choice in rng.permutation(len(free)):
-            path, slot = free[int(choice)]
-            new = _new_module(rng, settings.hinge_probability)
-            candidate = set_node(genome, (*path, slot), new)
-            if body_size(candidate) <= target and _develops(candidate, target):
-                genome, placed = candidate, True
-                break
-        if not placed:
-            break
-    return genome
+        where = free[int(rng.integers(len(free)))]
+        genome = set_node(genome, where, _new_module(rng, settings.hinge_probability))
+    flag: MirrorPhase = "same" if rng.random() < 0.5 else "opposite"
+    return replace(genome, mirror_phase=flag)
 
 
 def mutate(
     genome: Genome, rng: np.random.Generator, settings: MutationSettings | None = None
 ) -> Genome:
-    """Gaussian noise on every parameter, then one body operator (redrawn until it develops).
+    """Gaussian noise on every parameter, then one body operator, as the paper's code.
 
-    If no draw develops within ``max_tries`` the body is left as it was (parameters still
-    mutated): a parent that is itself valid makes this practically unreachable, and it keeps
-    a pathological genome from stalling a generation.
+    The operator is drawn again (with a fresh copy of the body) while an addition breaks the
+    size rule (``body_genotype_direct.py:413-452``). A genome already above the limit can
+    then only lose modules or toggle its flag; if ``max_tries`` draws all break the rule
+    (only possible with ``p_add`` near 1), the body is left as it was, parameters still
+    mutated, so that a pathological setting cannot stall a generation.
     """
     settings = settings or MutationSettings()
     genome = _perturb_parameters(genome, rng, settings.sigma)
-    ops = ("add", "remove", "toggle")
-    probs = np.array([settings.p_add, settings.p_remove, settings.p_toggle_phase])
-    probs = probs / probs.sum()
+    total = settings.p_add + settings.p_remove + settings.p_toggle_phase
+    add_below = settings.p_add / total
+    remove_below = (settings.p_add + settings.p_remove) / total
     for _ in range(settings.max_tries):
-        op = ops[int(rng.choice(3, p=probs))]
-        candidate: Genome | None
-        if op == "toggle":
-            flipped: MirrorPhase = "opposite" if genome.mirror_phase == "same" else "same"
-            candidate = replace(genome, mirror_phase=flipped)
-        elif op == "add":
+        chooser = rng.random()
+        if chooser < add_below:
             candidate = _add_modules(genome, rng, settings)
+            if genome_size(candidate) <= settings.max_size:
+                return candidate
+        elif chooser < remove_below:
+            return _remove_modules(genome, rng, settings)
         else:
-            candidate = _remove_modules(genome, rng, settings)
-        if candidate is not None and _develops(candidate, settings.max_size):
-            return candidate
+            flipped: MirrorPhase = "opposite" if genome.mirror_phase == "same" else "same"
+            return replace(genome, mirror_phase=flipped)
     return genome
 
 
 def _perturb_parameters(genome: Genome, rng: np.random.Generator, sigma: float) -> Genome:
+    """Noise on every hinge's pair, built or not, clipped to [0, 1] (``mutate_brain``)."""
     found = hinges(genome)
     if not found or sigma == 0.0:
         return genome
@@ -166,55 +166,27 @@ def _perturb_parameters(genome: Genome, rng: np.random.Generator, sigma: float) 
     return out
 
 
-def _add_modules(
-    genome: Genome, rng: np.random.Generator, settings: MutationSettings
-) -> Genome | None:
-    """Insert 1..max_changed modules, each at a uniformly chosen node and slot.
-
-    Inserting into an occupied slot hangs the displaced subtree on the new module's front,
-    so additions can happen inside the tree, not only at its leaves.
-    """
+def _add_modules(genome: Genome, rng: np.random.Generator, settings: MutationSettings) -> Genome:
+    """Insert 1..max_changed modules, each at a uniformly chosen node (the core included)
+    and a uniformly chosen slot of it, free or not (:func:`robot.edits.insert_module`)."""
     count = int(rng.integers(1, settings.max_changed + 1))
     out = genome
     for _ in range(count):
         nodes = list(walk(out))
         path, node = nodes[int(rng.integers(len(nodes)))]
         slot = node.slots[int(rng.integers(len(node.slots)))]
-        displaced = getattr(node, slot)
-        new = replace(_new_module(rng, settings.hinge_probability), front=displaced)
-        out = set_node(out, (*path, slot), new)
+        out = insert_module(out, path, slot, _new_module(rng, settings.hinge_probability))
     return out
 
 
-def _remove_modules(
-    genome: Genome, rng: np.random.Generator, settings: MutationSettings
-) -> Genome | None:
-    """Remove 1..max_changed non-core modules, re-hanging their children on the parent.
-
-    The removed module's ``front`` child takes its place; other children move to the
-    parent's slot of the same name if the parent has one and it is free, else they go with
-    the module. Returns None when there is nothing to remove.
-    """
+def _remove_modules(genome: Genome, rng: np.random.Generator, settings: MutationSettings) -> Genome:
+    """Remove 1..max_changed uniformly chosen non-core modules, one after the other
+    (:func:`robot.edits.remove_module`); a genome that runs out of modules stops early."""
     count = int(rng.integers(1, settings.max_changed + 1))
     out = genome
     for _ in range(count):
-        nodes = [(path, node) for path, node in walk(out) if path]
-        if not nodes:
-            return None if out == genome else out
-        path, node = nodes[int(rng.integers(len(nodes)))]
-        out = _splice_out(out, path, node)
-    return out
-
-
-def _splice_out(genome: Genome, path: Path, node: Core | Module) -> Genome:
-    parent_path = path[:-1]
-    out = set_node(genome, path, getattr(node, "front", None))
-    for child_slot, child in children(node):
-        if child_slot == "front":
-            continue
-        parent = get_node(out, parent_path)
-        if parent is None or child_slot not in parent.slots:
-            continue
-        if getattr(parent, child_slot) is None:
-            out = set_node(out, (*parent_path, child_slot), child)
+        paths = [path for path, _ in walk(out) if path]
+        if not paths:
+            break
+        out = remove_module(out, paths[int(rng.integers(len(paths)))])
     return out

@@ -4,6 +4,10 @@ Parsing is strict (an unknown key or a wrong type is refused, naming the node's 
 typo never silently becomes a different robot. Writing is canonical (every slot present,
 ``null`` where empty, fixed key order), so ``dumps(loads(text)) == text`` for canonical text
 and ``loads(dumps(g)) == g`` for every genome.
+
+A genome is refused only for what it says, never for the body it grows into: modules whose
+cell is taken or that exceed the builder's cap are valid genome (the paper keeps them, and
+:func:`robot.develop` skips them), so any genome an operator can produce reads back.
 """
 
 from __future__ import annotations
@@ -12,7 +16,6 @@ import json
 import math
 from typing import Any
 
-from robot.body import DEFAULT_MAX_SIZE, develop
 from robot.errors import GenomeError
 from robot.genome import (
     BRICK_SLOTS,
@@ -53,18 +56,18 @@ def dumps(genome: Genome, *, indent: int | None = None) -> str:
     return json.dumps(to_dict(genome), indent=indent)
 
 
-def loads(text: str, *, max_size: int = DEFAULT_MAX_SIZE) -> Genome:
-    """Parse and validate, including that the body develops within ``max_size``."""
+def loads(text: str) -> Genome:
+    """Parse and validate the text of a genome."""
     try:
         data = json.loads(text)
     except json.JSONDecodeError as error:
         raise GenomeError(
             "genome", f"not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})"
         ) from None
-    return from_dict(data, max_size=max_size)
+    return from_dict(data)
 
 
-def from_dict(data: object, *, max_size: int = DEFAULT_MAX_SIZE) -> Genome:
+def from_dict(data: object) -> Genome:
     if not isinstance(data, dict):
         raise GenomeError("genome", "must be a JSON object")
     _check_keys(data, {"format", "mirror_phase", "core"}, "genome")
@@ -76,9 +79,7 @@ def from_dict(data: object, *, max_size: int = DEFAULT_MAX_SIZE) -> Genome:
     if "core" not in data:
         raise GenomeError("core", "is required")
     core = _parse_core(data["core"])
-    genome = Genome(core=core, mirror_phase=phase)
-    develop(genome, max_size=max_size)
-    return genome
+    return Genome(core=core, mirror_phase=phase)
 
 
 def _check_keys(data: dict[str, Any], allowed: set[str], path: str) -> None:

@@ -7,6 +7,7 @@ from hypothesis import strategies as st
 
 import robot
 from robot import Brick, Core, Genome, GenomeError, Hinge
+from tests.robot.strategies import genomes
 
 EXAMPLE = """{"format": "robofarm.genome/1", "mirror_phase": "same",
  "core": {"front": null, "back": null,
@@ -85,24 +86,41 @@ def test_bad_input_names_the_path_and_the_rule(text: str, message: str) -> None:
     assert str(caught.value).startswith(message)
 
 
-def test_two_modules_in_one_cell_are_refused_with_the_path() -> None:
+def test_two_modules_in_one_cell_are_accepted_and_the_body_skips_one() -> None:
     # front brick, its left child (cell (1, 1, 0)) and a sides brick whose right child turns
     # toward the front: sides brick at (0, 1, 0), its right face points to (1, 1, 0).
     genome = Genome(
         core=Core(front=Brick(left=Brick()), sides=Brick(right=Brick())),
     )
-    pattern = r"core\.sides\.right: module would fill cell \(1, 1, 0\)"
-    with pytest.raises(GenomeError, match=pattern):
-        robot.develop(genome)
-    with pytest.raises(GenomeError, match=r"already taken by core\.front\.left"):
-        robot.loads(robot.dumps(genome))
+    assert robot.loads(robot.dumps(genome)) == genome
+    assert [u.path for u in robot.develop(genome).unbuilt] == ["core.sides.right"]
 
 
-def test_body_over_the_cap_is_refused() -> None:
+def test_a_genome_over_the_builders_cap_is_accepted() -> None:
     chain: Brick | None = None
-    for _ in range(10):
+    for _ in range(11):
         chain = Brick(front=chain)
-    genome = Genome(core=Core(sides=chain))  # 1 + 2 * 10 = 21 modules
-    with pytest.raises(GenomeError, match="body has 21 modules, over the size cap of 20"):
-        robot.loads(robot.dumps(genome))
-    assert robot.loads(robot.dumps(genome), max_size=21) == genome
+    genome = Genome(core=Core(sides=chain))  # 1 + 2 * 11 = 23 modules
+    assert robot.loads(robot.dumps(genome)) == genome
+    assert robot.develop(genome).size == 21
+
+
+CANONICAL = (
+    '{"format": "robofarm.genome/1", "mirror_phase": "same", "core": {"front": null, '
+    '"back": null, "sides": {"module": "hinge", "rotation": 0, "amplitude": 0.6, '
+    '"phase": 0.25, "front": {"module": "brick", "rotation": 90, "front": null, '
+    '"left": null, "right": null, "up": null, "down": null}}}}'
+)
+
+
+def test_the_output_of_a_genome_is_unchanged() -> None:
+    # Stored genomes are compared as text (runs, the database): the format's output is fixed.
+    assert robot.dumps(robot.loads(EXAMPLE)) == CANONICAL
+
+
+@settings(max_examples=200, deadline=None)
+@given(genomes)
+def test_every_genome_round_trips(genome: Genome) -> None:
+    text = robot.dumps(genome)
+    assert robot.loads(text) == genome
+    assert robot.dumps(robot.loads(text)) == text
