@@ -53,16 +53,24 @@ class RunConfig(BaseModel):
     terrain: Literal["rough", "flat"] = "rough"
     budget_rule: Literal["paper", "strict"] = "paper"
     duration: float = Field(30.0, gt=0.0, le=600.0)
+    # The paper's size rule (robot.size): random genomes grow to a target drawn from
+    # min_initial_size to max_size - 1 (its rng.integers(15, 20)); max_size is its
+    # MAX_NUMBER_OF_MODULES, so an addition is kept while the genome stays below
+    # 1.1 x max_size (21 modules for 20). The builder stops at 21 built modules whatever
+    # max_size says: larger genomes are valid, their extra modules are not built.
     min_initial_size: int = Field(15, ge=1, le=200)
-    max_size: int = Field(20, ge=1, le=200)
+    max_size: int = Field(20, ge=2, le=200)
     mutation: MutationConfig = MutationConfig()
 
     @model_validator(mode="after")
     def _consistent(self) -> RunConfig:
         if self.max_evaluations is None and self.generations is None:
             raise ValueError("set max_evaluations or generations (the run's budget)")
-        if self.min_initial_size > self.max_size:
-            raise ValueError("min_initial_size must not exceed max_size")
+        if self.min_initial_size >= self.max_size:
+            raise ValueError(
+                "min_initial_size must be below max_size (initial genomes grow to a size "
+                "drawn from min_initial_size to max_size - 1)"
+            )
         if self.survivor_selection == "generational" and self.offspring_size < self.population_size:
             raise ValueError(
                 "generational selection needs offspring_size >= population_size "

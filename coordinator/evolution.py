@@ -73,7 +73,7 @@ class Evolution:
     def __init__(self, *, config: RunConfig) -> None:
         self.config = config
         self.random_settings = robot.RandomGenomeSettings(
-            min_size=config.min_initial_size, max_size=config.max_size
+            min_size=config.min_initial_size, max_size=config.max_size - 1
         )
         m = config.mutation
         self.mutation_settings = robot.MutationSettings(
@@ -82,7 +82,7 @@ class Evolution:
             p_remove=m.p_remove,
             p_toggle_phase=m.p_toggle_phase,
             max_changed=m.max_changed,
-            max_size=config.max_size,
+            max_size=robot.add_size_limit(config.max_size),
         )
 
     def robot_id(self, generation: int, index: int) -> int:

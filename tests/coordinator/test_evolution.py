@@ -127,3 +127,22 @@ def test_tournament_is_a_function_of_the_generator() -> None:
         assert winner == next(c for c in drawn if fitness[c] == top)  # ties: first drawn
     with pytest.raises(ValueError, match="fitness"):
         selection.tournament([], 3, np.random.default_rng(0))
+
+
+def test_the_size_fields_map_onto_the_papers_size_rule() -> None:
+    evo = Evolution(config=build_config())
+    assert (evo.random_settings.min_size, evo.random_settings.max_size) == (15, 19)
+    assert evo.mutation_settings.max_size == 21  # the paper keeps size < 20 * 1.1
+    with pytest.raises(ValueError, match="min_initial_size must be below max_size"):
+        build_config(overrides={"min_initial_size": 20})
+
+
+def test_a_max_size_above_the_builders_cap_runs() -> None:
+    # Genomes may outgrow the builder's 21 modules: their extra modules are not built, and
+    # every genome still reads back and develops as the worker does it.
+    history = _run({"max_size": 25, "min_initial_size": 22, "generations": 3})
+    genomes = [i.genome for state in history for i in state.population]
+    assert max(robot.genome_size(g) for g in genomes) > robot.MAX_BUILT_MODULES
+    bodies = [robot.develop(robot.loads(robot.dumps(g))) for g in genomes]
+    assert all(body.size <= robot.MAX_BUILT_MODULES for body in bodies)
+    assert any(u.reason == "size cap" for body in bodies for u in body.unbuilt)
