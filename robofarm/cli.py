@@ -105,7 +105,10 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
     from worker.model import mjcf
 
     genome = read_genome(args.file)
-    sys.stdout.write(mjcf(robot.develop(genome), get_preset(args.preset)))
+    body = robot.develop(genome)
+    if body.unbuilt:
+        sys.stderr.write(f"robofarm mjcf: note: {robot.describe_unbuilt(body.unbuilt)}\n")
+    sys.stdout.write(mjcf(body, get_preset(args.preset)))
     return 0
 
 

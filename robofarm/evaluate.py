@@ -57,6 +57,10 @@ def evaluate_command(
         "duration_s": preset.duration,
         "modules": body.size,
         "hinges": body.hinge_count,
+        "genome_modules": robot.genome_size(genome),
+        "unbuilt": [
+            {"path": u.path, "reason": u.reason, "taken_by": u.taken_by} for u in body.unbuilt
+        ],
         "parameters": len(x0),
         "samples": len(curve),
         "fitness": outcome.best_fitness,
@@ -75,6 +79,8 @@ def evaluate_command(
         f"preset: {preset.name} ({preset.integrator}, {preset.timestep * 1000:g} ms, "
         f"{preset.duration:g} s)",
     ]
+    if body.unbuilt:
+        lines.insert(1, f"note: {robot.describe_unbuilt(body.unbuilt)}")
     if len(curve) > 1:
         lines.append("sample  fitness   best so far")
         rows = enumerate(zip(curve, best_so_far, strict=True))

@@ -38,6 +38,37 @@ def test_mjcf_loads_in_mujoco(tmp_path) -> None:  # type: ignore[no-untyped-def]
     assert model.nu == robot.develop(robot.loads(path.read_text())).hinge_count
 
 
+def test_mjcf_and_evaluate_name_the_modules_not_built(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    # core.sides.right.front wants core.front.front.left's cell: it and its child are skipped.
+    genome = robot.Genome(
+        core=robot.Core(
+            front=robot.Hinge(front=robot.Brick(left=robot.Brick())),
+            sides=robot.Brick(right=robot.Hinge(front=robot.Brick(up=robot.Brick()))),
+        )
+    )
+    path = tmp_path / "robot.json"
+    path.write_text(robot.dumps(genome))
+    out = run_cli("mjcf", str(path))
+    assert out.returncode == 0
+    assert out.stderr.strip() == (
+        "robofarm mjcf: note: 2 genome modules not built: core.sides.right.front "
+        "(cell taken by core.front.front.left), and 1 below them"
+    )
+    assert mujoco.MjModel.from_xml_string(out.stdout).nu == 3
+    evaluated = run_cli("evaluate", str(path), "--preset", "fast", "--duration", "0.5", "--json")
+    assert evaluated.returncode == 0, evaluated.stderr
+    report = json.loads(evaluated.stdout)
+    assert (report["modules"], report["hinges"], report["genome_modules"]) == (10, 3, 12)
+    assert report["unbuilt"] == [
+        {
+            "path": "core.sides.right.front",
+            "reason": "cell taken",
+            "taken_by": "core.front.front.left",
+        },
+        {"path": "core.sides.right.front.up", "reason": "parent not built", "taken_by": None},
+    ]
+
+
 def test_evaluate_json_with_learning(tmp_path) -> None:  # type: ignore[no-untyped-def]
     path = tmp_path / "robot.json"
     path.write_text(run_cli("genome", "random", "--seed", "1").stdout)
