@@ -12,7 +12,7 @@ from mujoco import rollout
 import robot
 from worker import collision
 from worker.presets import PRESETS, get_preset
-from worker.simulation import control_table, simulator_for
+from worker.simulation import simulator_for
 
 
 def bench_robot(*, size: int = 20, min_hinges: int = 6, seed: int = 0) -> robot.Genome:
@@ -48,7 +48,8 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
             "native filter (worker/collision.py), which gives the same fitness."
         ),
     }
-    for name, preset in PRESETS.items():
+    for name in ("paper", "fast"):
+        preset = PRESETS[name]
         if duration is not None:
             preset = preset.with_duration(duration)
         sim = simulator_for(body, preset)
@@ -61,8 +62,7 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
         full_physics = mujoco.mjtState.mjSTATE_FULLPHYSICS
         initial = np.zeros(mujoco.mj_stateSize(model, full_physics))
         mujoco.mj_getState(model, data, initial, full_physics)
-        table = control_table(sim.robot, np.asarray(params), preset)
-        controls = np.repeat(table, preset.steps_per_control, axis=0)[None]
+        controls = sim.step_controls(params)[None]
         rollout_data = mujoco.MjData(model)
         raw: list[float] = []
         full: list[float] = []
@@ -76,7 +76,7 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
             started = time.process_time()
             mujoco.mj_resetData(model, data)
             data.qpos[:] = sim.robot.start_qpos
-            mujoco.mj_step(model, data, preset.steps)
+            mujoco.mj_step(model, data, sim.schedule.steps)
             raw.append(time.process_time() - started)
             started = time.process_time()
             filtered = sim.evaluate(params).fitness
@@ -93,7 +93,7 @@ def bench_sim(*, repeats: int = 5, duration: float | None = None) -> dict[str, o
         out[name] = {
             "integrator": preset.integrator,
             "timestep": preset.timestep,
-            "steps": preset.steps,
+            "steps": sim.schedule.steps,
             "raw_mj_step_seconds": round(a, 4),
             "evaluation_seconds": round(b, 4),
             "evaluation_seconds_median": round(statistics.median(full), 4),
