@@ -120,7 +120,7 @@ def _terrain(
             ]
         else:
             hit = [r["robofarm"]["zeroed_by"] == rule for r in sim]
-        return round(100.0 * sum(hit) / max(len(sim), 1), 1)
+        return round(100.0 * sum(bool(h) for h in hit) / max(len(sim), 1), 1)
 
     cpu_rf = [r["robofarm"]["cpu_seconds"] for r in sim]
     cpu_paper = [r["paper"]["cpu_seconds"] for r in sim]

@@ -63,8 +63,9 @@ def recheck(
     if not best:
         raise ValueError(f"run {run_id}: no evaluated robot yet")
     duration = float(run.config["duration"])
-    own = get_preset(str(run.config["physics"])).with_duration(duration)
-    reference = reference.with_duration(duration)
+    terrain = str(run.config.get("terrain", "rough"))
+    own = get_preset(str(run.config["physics"])).with_duration(duration).with_terrain(terrain)
+    reference = reference.with_duration(duration).with_terrain(terrain)
     bar = tqdm(
         total=2 * len(best), desc=f"run {run_id}", unit="sim", disable=not progress, leave=False
     )
@@ -97,6 +98,7 @@ def recheck(
     if len(checks) >= 3:
         pairs = ([c.recorded for c in checks], [c.reference for c in checks])
         rho = float(spearmanr(*pairs).statistic)
+    ratios = [c.reference / c.recorded for c in checks if c.recorded != 0.0]
     return {
         "run": run_id,
         "physics": own.name,
@@ -105,6 +107,9 @@ def recheck(
         "robots": [{**asdict(c), "reproduced": c.reproduced} for c in checks],
         "all_reproduced": all(c.reproduced for c in checks),
         "spearman_recorded_vs_reference": None if rho is None else round(rho, 4),
+        "median_ratio_reference_to_recorded": round(float(np.median(ratios)), 4)
+        if ratios
+        else None,
     }
 
 
@@ -137,4 +142,7 @@ def recheck_text(report: dict[str, object]) -> str:
     rho = report["spearman_recorded_vs_reference"]
     if rho is not None:
         lines.append(f"rank correlation, recorded vs {report['reference']}: {rho:.3f}")
+    ratio = report.get("median_ratio_reference_to_recorded")
+    if ratio is not None:
+        lines.append(f"median fitness ratio, {report['reference']} / recorded: {ratio:.3f}")
     return "\n".join(lines)

@@ -9,9 +9,11 @@ the full vector, so they stay the genome's own and replay as they are.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
-from worker.learning import LearningResult, LearningSettings, Sample, learn
+import numpy as np
+
+from worker.learning import LearningResult, LearningSettings, Objective, Sample, learn
 from worker.model import RobotModel
 
 
@@ -20,7 +22,7 @@ def learnable_pairs(robot: RobotModel) -> tuple[int, ...]:
 
 
 def learn_built(
-    objective: Callable[[tuple[float, ...]], float],
+    objective: Objective,
     x0: Sequence[float],
     *,
     robot: RobotModel,
@@ -33,14 +35,16 @@ def learn_built(
     if len(pairs) * 2 == len(full):
         return learn(objective, full, settings=settings, seed=seed)
 
-    def expand(sub: Sequence[float]) -> tuple[float, ...]:
+    def expand(sub: Sequence[float] | np.ndarray) -> tuple[float, ...]:
         out = list(full)
         for k, pair in enumerate(pairs):
             out[2 * pair], out[2 * pair + 1] = float(sub[2 * k]), float(sub[2 * k + 1])
         return tuple(out)
 
     start = tuple(v for pair in pairs for v in full[2 * pair : 2 * pair + 2])
-    result = learn(lambda sub: objective(expand(sub)), start, settings=settings, seed=seed)
+    result = learn(
+        lambda sub: objective(np.array(expand(sub))), start, settings=settings, seed=seed
+    )
     return LearningResult(
         best_fitness=result.best_fitness,
         best_params=expand(result.best_params),

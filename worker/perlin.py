@@ -51,7 +51,7 @@ def _grad(hash_: npt.NDArray[np.int64], x: F32, y: F32) -> F32:
 
 
 def _fade(t: F32) -> F32:
-    out: F32 = t * t * t * (t * (t * _F(6) - _F(15)) + _F(10))
+    out: F32 = (t * t * t * (t * (t * _F(6) - _F(15)) + _F(10))).astype(np.float32)
     return out
 
 

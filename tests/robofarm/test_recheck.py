@@ -46,6 +46,30 @@ def test_recheck_gives_the_recorded_fitness_back_and_the_paper_trial(tmp_path: P
     assert "recorded fitness reproduced: yes, every robot" in text.stdout
 
 
+def test_a_run_on_the_v1_physics_still_reproduces_and_keeps_its_terrain(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'v1.sqlite'}"
+    sets = [*_TINY, "--set", "physics=fast-v1"]
+    made = run_cli("run", "--preset", "quick", "--local", "--seed", "3", *sets, "--db", url)
+    assert made.returncode == 0, made.stderr
+    report = json.loads(run_cli("recheck", "1", "--top", "2", "--json", "--db", url).stdout)
+    assert report["physics"] == "fast-v1" and report["all_reproduced"] is True
+    flat = f"sqlite:///{tmp_path / 'flat.sqlite'}"
+    sets = [*_TINY, "--set", "terrain=flat"]
+    made = run_cli("run", "--preset", "quick", "--local", "--seed", "3", *sets, "--db", flat)
+    assert made.returncode == 0, made.stderr
+    report = json.loads(run_cli("recheck", "1", "--top", "2", "--json", "--db", flat).stdout)
+    assert report["all_reproduced"] is True
+    engine = db.make_engine(flat)
+    try:
+        with db.session_factory(engine)() as session:
+            row = db.best_robots(session, 1, limit=1)[0]
+    finally:
+        engine.dispose()
+    learned = robot.with_parameters(robot.loads(row.genome), list(row.learned_params or ()))
+    paper_flat = get_preset("paper").with_duration(1.0).with_terrain("flat")
+    assert report["robots"][0]["reference"] == evaluate_genome(learned, paper_flat).fitness
+
+
 def test_recheck_refuses_an_unknown_run_and_a_bad_top(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 'empty.sqlite'}"
     missing = run_cli("recheck", "7", "--db", url)

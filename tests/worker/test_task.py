@@ -62,3 +62,25 @@ def test_learning_beats_the_inherited_parameters_on_most_robots() -> None:
         if result.fitness > result.samples[0][1] + 1e-6:
             improved += 1
     assert improved >= 9
+
+
+def test_only_the_built_hinges_pairs_are_learned() -> None:
+    # core.sides.right (and its mirror copy) would fill the cells of core.front.left/right
+    genome = robot.Genome(
+        core=robot.Core(
+            front=robot.Brick(
+                left=robot.Hinge(amplitude=0.9, phase=0.1),
+                right=robot.Hinge(amplitude=0.2, phase=0.4),
+            ),
+            sides=robot.Brick(right=robot.Hinge(amplitude=0.3, phase=0.7)),
+        )
+    )
+    body = robot.develop(genome)
+    assert [u.path for u in body.unbuilt] == ["core.sides.right", "core.sides.right (mirror copy)"]
+    result = run_task(_request(genome, budget=4))
+    assert len(result.learned_params) == 6 and len(result.samples) == 4
+    # the unbuilt hinge's pair is the genome's own in every sample; the others move
+    assert all(params[4:] == (0.3, 0.7) for params, _ in result.samples)
+    assert result.learned_params[4:] == (0.3, 0.7)
+    assert len({params[:4] for params, _ in result.samples}) == 4
+    assert len(result.sample_zeroed_by) == 4
