@@ -181,7 +181,7 @@ def _bench_reference(which: str, args: argparse.Namespace) -> dict[str, object]:
     if not tool.exists():
         raise UsageError(f"--reference: {reference} has no {tool.name} (the paper reference)")
     if len(args.genomes) < 3:
-        raise UsageError(f"genomes: {which} needs at least 3 genome files")
+        raise UsageError(f"--genomes: {which} needs at least 3 genome files")
     for path in args.genomes:
         read_genome(path)  # a bad genome is exit 2 before minutes of simulation
     genomes = [Path(p) for p in args.genomes]
@@ -576,8 +576,10 @@ def build_parser() -> argparse.ArgumentParser:
         choices=["sim", "fidelity", "learn", "diversity", "coordinator", "farm", "model", "paper"],
     )
     bench.add_argument(
-        "genomes",
-        nargs="*",
+        "--genomes",
+        nargs="+",
+        default=[],
+        metavar="GENOME",
         help="model, paper: genome files to check against the paper's own code",
     )
     bench.add_argument(

@@ -225,3 +225,32 @@ def test_joining_a_cluster_without_its_token_is_one_line_not_a_traceback(tmp_pat
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "refused this process" in lines[0] and "RAY_AUTH_TOKEN" in lines[0]
     assert "queued" in run_cli("runs", "--db", url).stdout  # the run was not touched
+
+
+def test_evaluate_on_the_flat_strip_and_the_rules_that_zeroed_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "r.json"
+    path.write_text(run_cli("genome", "random", "--seed", "4").stdout)
+    args = ("evaluate", str(path), "--preset", "fast", "--duration", "1", "--json")
+    flat = json.loads(run_cli(*args, "--terrain", "flat").stdout)
+    rough = json.loads(run_cli(*args).stdout)
+    assert (flat["terrain"], rough["terrain"]) == ("flat", "rough")
+    assert flat["displacement"] != rough["displacement"]
+    for report in (flat, rough):
+        rule = report["zeroed_by"]
+        assert rule in (None, "outliers", "fall")
+        assert report["fitness"] == (0.0 if rule else report["displacement"])
+    v1 = run_cli("evaluate", str(path), "--preset", "fast-v1", "--terrain", "flat")
+    assert v1.returncode == 2
+    assert v1.stderr.strip() == "robofarm: error: --terrain: fast-v1 has only its rough corridor"
+    bad = run_cli(*args, "--terrain", "ice")
+    assert bad.returncode == 2 and "--terrain" in bad.stderr
+
+
+def test_bench_against_the_reference_refuses_bad_input_before_simulating(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    path = tmp_path / "r.json"
+    path.write_text(run_cli("genome", "random", "--seed", "4").stdout)
+    nowhere = run_cli("bench", "model", "--reference", str(tmp_path), "--genomes", str(path))
+    assert nowhere.returncode == 2 and "has no paper-model" in nowhere.stderr
+    (tmp_path / "paper-eval").write_text("")
+    few = run_cli("bench", "paper", "--reference", str(tmp_path), "--genomes", str(path))
+    assert few.returncode == 2 and "--genomes: paper needs at least 3" in few.stderr
