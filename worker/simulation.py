@@ -154,8 +154,12 @@ class Simulator:
         if paper:
             mujoco.mj_forward(model, data)  # as the paper's loop does before its first sample
         qpos = data.qpos
-        x_start = float(qpos[0])
-        track: list[tuple[float, float]] = [(x_start, float(qpos[1]))]
+        # The paper reads the core's position from xpos, which mj_step leaves at the
+        # kinematics it computed before integrating: the samples lag qpos by a step, as
+        # in the paper's loop (``_simulation_state_impl.py:45, 74-87``). v1 reads qpos.
+        where = data.xpos[self.robot.core_body] if paper else qpos
+        x_start = float(where[0])
+        track: list[tuple[float, float]] = [(x_start, float(where[1]))]
         ctrl = data.ctrl
         unstable = False
         done = 0
@@ -172,7 +176,7 @@ class Simulator:
             if call >= 0:
                 ctrl[:] = table[call]
             if sample:
-                track.append((float(qpos[0]), float(qpos[1])))
+                track.append((float(where[0]), float(where[1])))
         if not unstable and self.schedule.steps > done:
             mujoco.mj_step(model, data, self.schedule.steps - done)
             if states is not None:
@@ -182,11 +186,11 @@ class Simulator:
         seconds = time.perf_counter() - started
         if unstable:
             return Evaluation(0.0, True, True, seconds, zeroed_by="unstable")
-        displacement = float(qpos[0]) - x_start
+        displacement = float(where[0]) - x_start
         if not paper:
             return Evaluation(displacement, False, True, seconds, displacement)
-        track.append((float(qpos[0]), float(qpos[1])))
-        score = paper_score(np.array(track), displacement, float(qpos[2]))
+        track.append((float(where[0]), float(where[1])))
+        score = paper_score(np.array(track), displacement, float(where[2]))
         return Evaluation(
             score.fitness, False, True, seconds, displacement, score.outliers, score.zeroed_by
         )

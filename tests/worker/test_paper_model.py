@@ -165,5 +165,8 @@ def test_step_controls_replay_the_evaluation_in_mujoco_rollout() -> None:
     state = np.zeros(mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     states, _ = rollout.rollout(model, data, state[None], controls[None])
-    x_end = states[0, -1, 1 + 0]  # FULLPHYSICS starts with time, then qpos
-    assert x_end - sim.robot.start_qpos[0] == result.displacement
+    qpos_end = states[0, -1, 1 : 1 + model.nq]  # FULLPHYSICS starts with time, then qpos
+    np.testing.assert_array_equal(qpos_end, sim.data.qpos)
+    # the paper's displacement is read from xpos, a step behind qpos
+    assert result.displacement == sim.data.xpos[sim.robot.core_body][0] - sim.robot.start_qpos[0]
+    assert abs(result.displacement - (qpos_end[0] - sim.robot.start_qpos[0])) < 1e-3

@@ -66,7 +66,9 @@ def test_fitness_is_forward_displacement_of_the_core() -> None:
     genome = _genome(2)
     sim = simulator_for(robot.develop(genome), SHORT)
     result = sim.evaluate(robot.parameters(genome))
-    assert result.displacement == pytest.approx(sim.data.qpos[0] - sim.robot.start_qpos[0])
+    # the core's xpos, as the paper reads it (a step behind qpos)
+    core = sim.robot.core_body
+    assert result.displacement == sim.data.xpos[core][0] - sim.robot.start_qpos[0]
     assert result.fitness == (0.0 if result.zeroed_by else result.displacement)
 
 
