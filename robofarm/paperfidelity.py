@@ -144,6 +144,7 @@ def _terrain(
             "robofarm": {
                 "outliers": share("robofarm", "outliers"),
                 "fall": share("robofarm", "fall"),
+                "unstable": share("robofarm", "unstable"),
             },
         },
         "cpu_seconds_per_evaluation": {
