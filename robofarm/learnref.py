@@ -121,6 +121,8 @@ class Run:
     best: float
     optimizer_seconds: float
     simulation_seconds: float
+    zero_samples: int
+    """Samples of fitness exactly 0 (the paper's fall and outlier rules zero a trial)."""
 
     @property
     def gain(self) -> float:
@@ -141,6 +143,7 @@ def reference_learn(
     server.start(dims=len(x0), random_state=random_state, numpy_seed=numpy_seed)
     params, fitness = tuple(x0), first_fitness
     best = fitness
+    zeros = int(fitness == 0.0)
     optimizer_seconds = simulation_seconds = 0.0
     for _ in range(budget - 1):
         params, seconds = server.tell(params, fitness)
@@ -149,7 +152,8 @@ def reference_learn(
         fitness = float(objective(np.array(params, dtype=np.float64)))
         simulation_seconds += time.perf_counter() - began
         best = max(best, fitness)
-    return Run(first_fitness, best, optimizer_seconds, simulation_seconds)
+        zeros += fitness == 0.0
+    return Run(first_fitness, best, optimizer_seconds, simulation_seconds, zeros)
 
 
 @dataclass(frozen=True)
@@ -216,6 +220,7 @@ def _run_jobs(jobs: Sequence[Job], reference_python: str) -> list[JobResult]:
                 ours.best_fitness,
                 ours.optimizer_seconds,
                 ours.simulation_seconds,
+                sum(sample.fitness == 0.0 for sample in ours.samples),
             )
             out.append(JobResult(job.robot_seed, job.bo_seed, len(x0), mine, theirs))
             print(
@@ -239,6 +244,9 @@ def _summary(gains: np.ndarray, runs: Sequence[Run], budget: int) -> dict[str, f
         "sem_over_robots": round(float(robot_means.std(ddof=1) / math.sqrt(len(robot_means))), 5),
         "mean_seed_std_within_robot": round(float(gains.std(axis=1, ddof=1).mean()), 5),
         "mean_best": round(float(np.mean([run.best for run in runs])), 5),
+        "zero_fitness_fraction": round(
+            sum(run.zero_samples for run in runs) / (len(runs) * budget), 4
+        ),
         "optimizer_ms_per_sample": round(1000 * optimizer / (len(runs) * (budget - 1)), 2),
         "simulation_ms_per_sample": round(1000 * simulation / (len(runs) * (budget - 1)), 2),
     }
@@ -262,7 +270,7 @@ def compare(
 ) -> dict[str, object]:
     """Mean learning gain of robofarm and of bayes_opt over the same robots and simulator."""
     for name, value, low in (
-        ("robots", robots, 1),
+        ("robots", robots, 2),
         ("bo_seeds", bo_seeds, 2),
         ("budget", budget, 2),
         ("workers", workers, 1),
