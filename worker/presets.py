@@ -101,7 +101,12 @@ class PhysicsPreset:
 
 
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
-# Derived again from the paper's model with `robofarm bench fidelity` (README, "Figures").
+# Derived again from the paper's model with `robofarm bench fidelity` (README, "Figures"): on
+# its 60 robots (seed 0) the floor rho(paper, paper shifted 1 mm) is 0.925 (the paper's model
+# is far less chaotic than v1: smoother ground, the start on flat ground); Euler at 1.25 ms
+# without bracket contacts reaches 0.937 at 5.2x the speed of paper. Below the floor: Euler
+# 1.25 ms with every contact 0.876 (4.8x), Euler 1.667 ms 0.859 (6.7x), implicitfast 1.25 ms
+# 0.865 (4.9x), Euler 1 ms 0.724 (4.2x).
 FAST = PhysicsPreset(name="fast", integrator="Euler", timestep=0.00125, hinge_contacts="no_bracket")
 
 # robofarm's first model. On its 100 robots (seed 0) the floor rho(paper-v1, shifted 1 mm)
