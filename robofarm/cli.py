@@ -191,7 +191,7 @@ def _bench_reference(which: str, args: argparse.Namespace) -> dict[str, object]:
         return bench_reference_model(genomes, reference=reference)
     from robofarm.paperfidelity import compare
 
-    return compare(genomes, reference=reference, duration=args.duration)
+    return compare(genomes, reference=reference, duration=args.duration, replay=args.replay)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -589,6 +589,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument(
         "--duration", type=_positive_float, help="paper: simulated seconds (default 30)"
+    )
+    bench.add_argument(
+        "--replay",
+        action="store_true",
+        help="paper: also replay the paper's own compiled model in this MuJoCo (the floor)",
     )
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=5)

@@ -74,12 +74,57 @@ def compare(
     terrains: tuple[str, ...] = ("flat", "rough"),
     jobs: int = 2,
     duration: float | None = None,
+    replay: bool = False,
 ) -> dict[str, Any]:
     paths = [str(p) for p in genomes]
     report: dict[str, Any] = {"robots": len(paths), "physics": physics, "terrains": {}}
     for terrain in terrains:
-        report["terrains"][terrain] = _terrain(paths, reference, physics, terrain, jobs, duration)
+        result = _terrain(paths, reference, physics, terrain, jobs, duration)
+        if replay:
+            result.update(_replay_figures(paths, reference, terrain, jobs, duration, result))
+        report["terrains"][terrain] = result
     return report
+
+
+def _replayed(job: tuple[str, str, str, float | None]) -> dict[str, Any]:
+    from robofarm.paperreplay import replay
+
+    path, reference, env, duration = job
+    return replay(Path(reference), Path(path), env=env, duration=duration or 30.0)
+
+
+def _replay_figures(
+    paths: list[str],
+    reference: Path,
+    terrain: str,
+    jobs: int,
+    duration: float | None,
+    result: dict[str, Any],
+) -> dict[str, Any]:
+    """The version floor: the paper's own model in this MuJoCo against the paper's scores."""
+    env = "flat" if terrain == "flat" else "rough"
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        replays = list(pool.map(_replayed, [(p, str(reference), env, duration) for p in paths]))
+    rows = result["per_robot"]
+    both = [
+        (r, q)
+        for r, q in zip(rows, replays, strict=True)
+        if q["displacement"] is not None and r["paper_displacement"] is not None
+    ]
+    for r, q in zip(rows, replays, strict=True):
+        r["replay_displacement"] = q["displacement"]
+        r["replay_zeroed_by"] = q["zeroed_by"]
+    return {
+        "replay_rho_displacement_vs_paper": _rho(
+            [r["paper_displacement"] for r, _ in both], [q["displacement"] for _, q in both]
+        ),
+        "robofarm_rho_displacement_vs_replay": _rho(
+            [r["robofarm_displacement"] for r, _ in both], [q["displacement"] for _, q in both]
+        ),
+        "replay_outliers_percent": round(
+            100.0 * sum(q["zeroed_by"] == "outliers" for _, q in both) / max(len(both), 1), 1
+        ),
+    }
 
 
 def _terrain(
