@@ -88,11 +88,15 @@ def evaluate_command(
     if unstable:
         lines.append(f"unstable samples (scored 0): {unstable}")
     rules = {rule: zeroed.count(rule) for rule in ("outliers", "fall") if rule in zeroed}
-    if rules:
+    if rules and len(curve) == 1:
+        rule = next(iter(rules))
         lines.append(
-            "zeroed by the paper's rules: "
+            f"zeroed by the paper's {rule} rule (forward displacement {displacements[0]:.4f} m)"
+        )
+    elif rules:
+        lines.append(
+            "samples zeroed by the paper's rules: "
             + ", ".join(f"{rule} {n}" for rule, n in rules.items())
-            + (f" (displacement {displacements[0]:.4f} m)" if len(curve) == 1 else "")
         )
     lines.append(f"fitness: {outcome.best_fitness:.4f} m")
     report["text"] = "\n".join(lines)
