@@ -89,7 +89,7 @@ def evaluate_command(
         lines.append(f"unstable samples (scored 0): {unstable}")
     rules = {rule: zeroed.count(rule) for rule in ("outliers", "fall") if rule in zeroed}
     if rules and len(curve) == 1:
-        rule = next(iter(rules))
+        rule = {"outliers": "outlier", "fall": "fall"}[next(iter(rules))]
         lines.append(
             f"zeroed by the paper's {rule} rule (forward displacement {displacements[0]:.4f} m)"
         )
