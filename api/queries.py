@@ -113,7 +113,11 @@ def learning_curve(session: Session, row: db.RobotRow) -> list[SamplePublic]:
         best = max(best, sample.fitness)
         curve.append(
             SamplePublic(
-                idx=sample.idx, params=list(sample.params), fitness=sample.fitness, best_so_far=best
+                idx=sample.idx,
+                params=list(sample.params),
+                fitness=sample.fitness,
+                best_so_far=best,
+                zeroed_by=sample.zeroed_by,
             )
         )
     return curve

@@ -195,3 +195,8 @@ class SamplePublic(BaseModel):
     params: list[float] = Field(description="the controller parameters tried")
     fitness: float
     best_so_far: float = Field(description="the best fitness over samples 0..idx")
+    zeroed_by: str | None = Field(
+        None,
+        description="the paper's rule that set this sample's fitness to 0 (outliers, fall) or "
+        "unstable; null when none did",
+    )

@@ -105,13 +105,16 @@ def test_samples_are_the_learning_curve_with_the_running_best(
         curve = client.get(f"/runs/{run_id}/robots/{robot_id}/samples").json()
         with sessions() as session:
             stored = session.execute(
-                select(db.Sample.idx, db.Sample.params, db.Sample.fitness)
+                select(db.Sample.idx, db.Sample.params, db.Sample.fitness, db.Sample.zeroed_by)
                 .where(db.Sample.run_id == run_id, db.Sample.robot_id == robot_id)
                 .order_by(db.Sample.idx)
             ).all()
-        assert [(s["idx"], s["params"], s["fitness"]) for s in curve] == [
-            (idx, list(params), fitness) for idx, params, fitness in stored
+        assert [(s["idx"], s["params"], s["fitness"], s["zeroed_by"]) for s in curve] == [
+            (idx, list(params), fitness, rule) for idx, params, fitness, rule in stored
         ], robot_id
+        # every zeroed sample scored 0, and the rules are the paper's (or a blow-up)
+        assert all(s["fitness"] == 0.0 for s in curve if s["zeroed_by"])
+        assert {s["zeroed_by"] for s in curve} <= {None, "outliers", "fall", "unstable"}
         assert [s["idx"] for s in curve] == list(range(config.learning_budget))
         assert len(curve) == row.evaluations
         fitness = [s["fitness"] for s in curve]
