@@ -115,6 +115,7 @@ __all__ = [
     "learn",
     "maximise_acquisition",
     "refine_around",
+    "suggest",
 ]
 
 FloatArray = NDArray[np.float64]
