@@ -13,6 +13,14 @@ paired by robot (the robots differ far more than the seeds): the gain ratio's in
 resamples robots, and the per-robot difference gets a t interval.
 
     python -m robofarm.learnref --reference-python /root/.cache/robofarm-paper-reference/bin/python
+
+Measured (``--robots 20 --bo-seeds 16 --duration 10 --workers 2``, ``fast`` physics of
+commit 4af235b, 10-s trials; 320 runs a side, 84 min on the shared 2-core machine): mean
+gain robofarm 0.2157 m, bayes_opt 0.2267 m (spread over runs 0.236 both, over robot means
+0.202 and 0.209), ratio 0.951 with a 95 % interval over robots of [0.893, 1.015]; the
+per-robot difference -0.011 m, 95 % interval [-0.027, 0.005].  With 4 seeds a robot the
+ratio had been 0.836 [0.692, 1.000]: seed noise within a robot (0.10 m) is half the
+spread between robots, so fewer seeds do not settle a 10 % question.
 """
 
 from __future__ import annotations
