@@ -65,14 +65,9 @@ def replay(
     xpos = data.xpos[root]
     start = xpos.copy()
     track = [(float(xpos[0]), float(xpos[1]))]
-    events: dict[int, list[int]] = {}
-    for k, step in enumerate(schedule.control):
-        events.setdefault(step, [-1, 0])[0] = k
-    for step in schedule.sample:
-        events.setdefault(step, [-1, 0])[1] = 1
     clock = 0.0
     done = 0
-    for step, (call, sample) in sorted(events.items()):
+    for step, call, sample in schedule.events():
         if step > done:
             mujoco.mj_step(model, data, step - done)
             done = step

@@ -31,6 +31,16 @@ class Schedule:
     control: tuple[int, ...]
     sample: tuple[int, ...]
 
+    def events(self) -> list[tuple[int, int, bool]]:
+        """Both kinds merged in step order: (step, control call index or -1, take a sample),
+        the control call first where both fall on one step, as in the paper's loop."""
+        merged: dict[int, list[int]] = {}
+        for k, step in enumerate(self.control):
+            merged.setdefault(step, [-1, 0])[0] = k
+        for step in self.sample:
+            merged.setdefault(step, [-1, 0])[1] = 1
+        return [(step, call, bool(sample)) for step, (call, sample) in sorted(merged.items())]
+
 
 @lru_cache(maxsize=16)
 def paper_schedule(timestep: float, duration: float, control_hz: float) -> Schedule:

@@ -93,13 +93,7 @@ class Simulator:
         self.preset = preset
         self.data = mujoco.MjData(robot.model)
         self.schedule = schedule_of(robot, preset)
-        # Merged events: (step, control call index or -1, take a sample).
-        events: dict[int, list[int]] = {}
-        for k, step in enumerate(self.schedule.control):
-            events.setdefault(step, [-1, 0])[0] = k
-        for step in self.schedule.sample:
-            events.setdefault(step, [-1, 0])[1] = 1
-        self._events = sorted((step, c, s) for step, (c, s) in events.items())
+        self._events = self.schedule.events()
 
     @property
     def dimension(self) -> int:
