@@ -16,6 +16,17 @@ _TINY = [
 ]  # fmt: skip
 
 
+def _best_learned(url: str) -> robot.Genome:
+    """Run 1's best robot with the controller it learned, read from the database."""
+    engine = db.make_engine(url)
+    try:
+        with db.session_factory(engine)() as session:
+            row = db.best_robots(session, 1, limit=1)[0]
+    finally:
+        engine.dispose()
+    return robot.with_parameters(robot.loads(row.genome), list(row.learned_params or ()))
+
+
 def test_recheck_gives_the_recorded_fitness_back_and_the_paper_trial(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
     made = run_cli("run", "--preset", "quick", "--local", "--seed", "2", *_TINY, "--db", url)
@@ -33,13 +44,7 @@ def test_recheck_gives_the_recorded_fitness_back_and_the_paper_trial(tmp_path: P
     best = json.loads(run_cli("recheck", "1", "--top", "1", "--json", "--db", url).stdout)
     assert best["robots"][0]["reference"] == robots[0]["reference"]
     # The reference figure is the learned robot's own paper trial.
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            row = db.best_robots(session, 1, limit=1)[0]
-    finally:
-        engine.dispose()
-    learned = robot.with_parameters(robot.loads(row.genome), list(row.learned_params or ()))
+    learned = _best_learned(url)
     paper = evaluate_genome(learned, get_preset("paper").with_duration(1.0)).fitness
     assert robots[0]["reference"] == paper
     text = run_cli("recheck", "1", "--top", "2", "--db", url)
@@ -59,13 +64,7 @@ def test_a_run_on_the_v1_physics_still_reproduces_and_keeps_its_terrain(tmp_path
     assert made.returncode == 0, made.stderr
     report = json.loads(run_cli("recheck", "1", "--top", "2", "--json", "--db", flat).stdout)
     assert report["all_reproduced"] is True
-    engine = db.make_engine(flat)
-    try:
-        with db.session_factory(engine)() as session:
-            row = db.best_robots(session, 1, limit=1)[0]
-    finally:
-        engine.dispose()
-    learned = robot.with_parameters(robot.loads(row.genome), list(row.learned_params or ()))
+    learned = _best_learned(flat)
     paper_flat = get_preset("paper").with_duration(1.0).with_terrain("flat")
     assert report["robots"][0]["reference"] == evaluate_genome(learned, paper_flat).fitness
 
