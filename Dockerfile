@@ -21,9 +21,7 @@ RUN apt-get update \
 WORKDIR /opt/robofarm
 # Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest.
 COPY pyproject.toml README.md ./
-RUN mkdir robot worker coordinator db api robofarm \
-    && touch robot/__init__.py worker/__init__.py coordinator/__init__.py db/__init__.py \
-             api/__init__.py robofarm/__init__.py \
+RUN mkdir robofarm && touch robofarm/__init__.py \
     && pip install . \
     && pip uninstall -y robofarm
 COPY robot ./robot
@@ -32,9 +30,10 @@ COPY coordinator ./coordinator
 COPY db ./db
 COPY api ./api
 COPY analysis ./analysis
+# robofarm/ holds the import namespace: symbolic links to the folders above (robofarm.db is db/).
 COPY robofarm ./robofarm
 RUN pip install --no-deps . && rm -rf /opt/robofarm/build \
-    && python -c "from worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"
+    && python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"
 
 # Ray keeps its sessions and logs under /tmp/ray; runs and their SQLite files (if any) in /data.
 RUN useradd --create-home --uid 1000 robofarm && mkdir /data && chown robofarm /data

@@ -13,7 +13,7 @@ and Vargha-Delaney A12 at the end), ``svg`` (line charts), ``figures`` (the pape
 ``table`` (``generations.csv``), ``summary`` (``summary.md``), ``report`` (writing it all).
 """
 
-from analysis.compare import (
+from robofarm.analysis.compare import (
     AXES,
     Axis,
     Comparison,
@@ -23,7 +23,7 @@ from analysis.compare import (
     effect_magnitude,
     mann_whitney,
 )
-from analysis.conditions import (
+from robofarm.analysis.conditions import (
     Condition,
     config_order,
     flatten_config,
@@ -32,8 +32,8 @@ from analysis.conditions import (
     shared_config,
     varying_keys,
 )
-from analysis.figures import FIGURES, Figure
-from analysis.load import (
+from robofarm.analysis.figures import FIGURES, Figure
+from robofarm.analysis.load import (
     METRICS,
     Dataset,
     RunData,
@@ -43,8 +43,14 @@ from analysis.load import (
     parse_run_ids,
     run_data,
 )
-from analysis.report import DEFAULT_OUT, REPORT_FILES, WrittenReport, build_report, write_report
-from analysis.stats import (
+from robofarm.analysis.report import (
+    DEFAULT_OUT,
+    REPORT_FILES,
+    WrittenReport,
+    build_report,
+    write_report,
+)
+from robofarm.analysis.stats import (
     CONFIDENCE,
     Band,
     Estimate,
@@ -56,8 +62,8 @@ from analysis.stats import (
     value_at_evaluations,
     value_at_generation,
 )
-from analysis.svg import Series, line_chart
-from analysis.table import generations_csv
+from robofarm.analysis.svg import Series, line_chart
+from robofarm.analysis.table import generations_csv
 
 __all__ = [
     "AXES",

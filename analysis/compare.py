@@ -21,9 +21,9 @@ from typing import Final, Literal
 import numpy as np
 from scipy import stats as scipy_stats
 
-from analysis.conditions import Condition
-from analysis.load import FloatArray, RunData
-from analysis.stats import value_at_evaluations, value_at_generation
+from robofarm.analysis.conditions import Condition
+from robofarm.analysis.load import FloatArray, RunData
+from robofarm.analysis.stats import value_at_evaluations, value_at_generation
 
 __all__ = [
     "AXES",

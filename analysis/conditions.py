@@ -15,7 +15,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
-from analysis.load import RunData
+from robofarm.analysis.load import RunData
 
 __all__ = [
     "IGNORED_KEYS",
@@ -59,7 +59,7 @@ def flatten_config(config: Mapping[str, Any], *, prefix: str = "") -> dict[str, 
 @functools.cache
 def _key_rank() -> dict[str, int]:
     """Position of each key in ``RunConfig``, nested sections flattened."""
-    from coordinator.config import RunConfig
+    from robofarm.coordinator.config import RunConfig
 
     return {key: index for index, key in enumerate(flatten_config(RunConfig().model_dump()))}
 

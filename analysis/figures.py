@@ -13,11 +13,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Final
 
-from analysis.compare import Axis
-from analysis.conditions import Condition
-from analysis.load import FloatArray
-from analysis.stats import Band, over_evaluations, over_generations
-from analysis.svg import Series, line_chart
+from robofarm.analysis.compare import Axis
+from robofarm.analysis.conditions import Condition
+from robofarm.analysis.load import FloatArray
+from robofarm.analysis.stats import Band, over_evaluations, over_generations
+from robofarm.analysis.svg import Series, line_chart
 
 __all__ = ["FIGURES", "Figure", "bands", "render", "shared_generations"]
 

@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from sqlalchemy import URL, Engine, inspect
 
-import db
+from robofarm import db
 
 __all__ = [
     "IN_PROGRESS_STATUSES",

@@ -16,12 +16,12 @@ from typing import Final
 
 from sqlalchemy import URL
 
-from analysis.conditions import Condition, group_conditions
-from analysis.figures import FIGURES, render
-from analysis.load import Dataset, load_dataset
-from analysis.stats import evaluation_grid
-from analysis.summary import summary_markdown
-from analysis.table import generations_csv
+from robofarm.analysis.conditions import Condition, group_conditions
+from robofarm.analysis.figures import FIGURES, render
+from robofarm.analysis.load import Dataset, load_dataset
+from robofarm.analysis.stats import evaluation_grid
+from robofarm.analysis.summary import summary_markdown
+from robofarm.analysis.table import generations_csv
 
 __all__ = [
     "CSV_FILE",

@@ -26,8 +26,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import stats as scipy_stats
 
-from analysis.conditions import Condition
-from analysis.load import METRICS, FloatArray, RunData
+from robofarm.analysis.conditions import Condition
+from robofarm.analysis.load import METRICS, FloatArray, RunData
 
 __all__ = [
     "CONFIDENCE",

@@ -14,11 +14,11 @@ from typing import Final
 
 import numpy as np
 
-from analysis.compare import AXES, Axis, Comparison, compare_conditions
-from analysis.conditions import Condition, format_value, shared_config
-from analysis.figures import FIGURES
-from analysis.load import Dataset, RunData, format_run_ids
-from analysis.stats import Estimate, mean_ci
+from robofarm.analysis.compare import AXES, Axis, Comparison, compare_conditions
+from robofarm.analysis.conditions import Condition, format_value, shared_config
+from robofarm.analysis.figures import FIGURES
+from robofarm.analysis.load import Dataset, RunData, format_run_ids
+from robofarm.analysis.stats import Estimate, mean_ci
 
 __all__ = ["METRIC_NAMES", "summary_markdown"]
 

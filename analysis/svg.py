@@ -18,7 +18,7 @@ from xml.sax.saxutils import escape, quoteattr
 import numpy as np
 import numpy.typing as npt
 
-from analysis.load import FloatArray
+from robofarm.analysis.load import FloatArray
 
 __all__ = ["PALETTE", "Series", "line_chart", "nice_ticks", "tick_label"]
 

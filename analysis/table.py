@@ -13,7 +13,7 @@ import math
 from collections.abc import Sequence
 from typing import Final
 
-from analysis.conditions import Condition, format_value
+from robofarm.analysis.conditions import Condition, format_value
 
 __all__ = ["COLUMNS", "generations_csv"]
 

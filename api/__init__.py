@@ -8,6 +8,6 @@ requests through the CLI's own ``build_config``), ``queries`` (reads only the AP
 ``routes`` (the endpoints).
 """
 
-from api.app import create_app
+from robofarm.api.app import create_app
 
 __all__ = ["create_app"]

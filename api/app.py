@@ -15,8 +15,8 @@ from fastapi import FastAPI, Request, status
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
 
-import db
-from api.routes import api_router
+from robofarm import db
+from robofarm.api.routes import api_router
 
 log = logging.getLogger(__name__)
 

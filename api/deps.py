@@ -12,7 +12,7 @@ from typing import Annotated
 from fastapi import Depends, Path, Request
 from sqlalchemy.orm import Session
 
-import db
+from robofarm import db
 
 MAX_ID = 2**31 - 1
 """Run ids are 32-bit integer columns: a larger id is a bad request, not a server error."""

@@ -15,12 +15,11 @@ from dataclasses import asdict
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-import db
-import robot
-from api.schemas import Ancestor, RobotDetail, RobotPublic, RunProgress, SamplePublic
-from coordinator.config import RunConfig
-from worker.model import mjcf
-from worker.presets import get_preset
+from robofarm import db, robot
+from robofarm.api.schemas import Ancestor, RobotDetail, RobotPublic, RunProgress, SamplePublic
+from robofarm.coordinator.config import RunConfig
+from robofarm.worker.model import mjcf
+from robofarm.worker.presets import get_preset
 
 
 class RunEndedError(ValueError):

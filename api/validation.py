@@ -13,8 +13,8 @@ from typing import Any
 
 from fastapi.exceptions import RequestValidationError
 
-from api.schemas import RunCreate
-from coordinator.config import ConfigError, ConfigIssue, RunConfig, build_config
+from robofarm.api.schemas import RunCreate
+from robofarm.coordinator.config import ConfigError, ConfigIssue, RunConfig, build_config
 
 Loc = tuple[str | int, ...]
 

@@ -5,11 +5,15 @@ dispatch to Ray, and the runner that claims, drives and resumes runs from the da
 below have no such dependency.
 """
 
-from coordinator.config import ConfigError, MutationConfig, RunConfig, build_config
-from coordinator.diversity import mean_pairwise_distance, tree_edit_distance
-from coordinator.evolution import Evolution, EvolutionState, GenerationSummary, Individual
-from coordinator.paper_ted import diversity_paper, mean_paper_distance, paper_tree_edit_distance
-from coordinator.population_diversity import Diversity, population_diversity
+from robofarm.coordinator.config import ConfigError, MutationConfig, RunConfig, build_config
+from robofarm.coordinator.diversity import mean_pairwise_distance, tree_edit_distance
+from robofarm.coordinator.evolution import Evolution, EvolutionState, GenerationSummary, Individual
+from robofarm.coordinator.paper_ted import (
+    diversity_paper,
+    mean_paper_distance,
+    paper_tree_edit_distance,
+)
+from robofarm.coordinator.population_diversity import Diversity, population_diversity
 
 __all__ = [
     "ConfigError",

@@ -45,11 +45,10 @@ from sqlalchemy import Engine, create_engine, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
-import db
-import robot
-from coordinator.config import RunConfig, build_config
-from coordinator.runner import Coordinator
-from worker.task import TaskRequest, TaskResult, run_task, unsimulated_result
+from robofarm import db, robot
+from robofarm.coordinator.config import RunConfig, build_config
+from robofarm.coordinator.runner import Coordinator
+from robofarm.worker.task import TaskRequest, TaskResult, run_task, unsimulated_result
 
 __all__ = [
     "DEFAULT_POSTGRES_ADMIN",

@@ -15,7 +15,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from worker.presets import PRESETS
+from robofarm.worker.presets import PRESETS
 
 
 class MutationConfig(BaseModel):

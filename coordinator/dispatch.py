@@ -11,9 +11,9 @@ import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
 
-from coordinator.errors import FarmError
-from coordinator.rayenv import apply_cluster_env
-from worker.task import TaskRequest, TaskResult, failed_result, run_task
+from robofarm.coordinator.errors import FarmError
+from robofarm.coordinator.rayenv import apply_cluster_env
+from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 
 class Dispatcher(Protocol):

@@ -13,10 +13,10 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-import robot
-from coordinator import selection
-from coordinator.config import RunConfig
-from coordinator.seeds import Purpose, generator, learning_seed
+from robofarm import robot
+from robofarm.coordinator import selection
+from robofarm.coordinator.config import RunConfig
+from robofarm.coordinator.seeds import Purpose, generator, learning_seed
 
 
 @dataclass(frozen=True, slots=True)

@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import db
-from coordinator.config import RunConfig, build_config
-from coordinator.dispatch import Dispatcher, RayDispatcher
-from coordinator.runner import Coordinator
-from worker.task import TaskRequest, TaskResult
+from robofarm import db
+from robofarm.coordinator.config import RunConfig, build_config
+from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher
+from robofarm.coordinator.runner import Coordinator
+from robofarm.worker.task import TaskRequest, TaskResult
 
 
 @dataclass(frozen=True, slots=True)

@@ -31,8 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-import robot
-from coordinator.diversity import (
+from robofarm import robot
+from robofarm.coordinator.diversity import (
     IntArray,
     LabelledTree,
     _Canon,

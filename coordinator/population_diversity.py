@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import robot
-from coordinator.diversity import mean_pairwise_distance
-from coordinator.paper_ted import diversity_paper
+from robofarm import robot
+from robofarm.coordinator.diversity import mean_pairwise_distance
+from robofarm.coordinator.paper_ted import diversity_paper
 
 __all__ = ["Diversity", "population_diversity"]
 

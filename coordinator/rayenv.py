@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, MutableMapping
 
-from coordinator.errors import FarmError
+from robofarm.coordinator.errors import FarmError
 
 # Keepalive: ping after 10 s of silence, give up 20 s later. Health checks keep Ray's own
 # defaults (every 3 s, 10 s timeout, 5 misses); they are listed so the docs and the compose

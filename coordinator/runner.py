@@ -25,14 +25,13 @@ from typing import TypeVar
 
 from sqlalchemy.orm import Session, sessionmaker
 
-import db
-import robot
-from coordinator.config import RunConfig
-from coordinator.dispatch import Dispatcher
-from coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled
-from coordinator.evolution import Evolution, EvolutionState, Individual
-from coordinator.population_diversity import Diversity, population_diversity
-from worker.task import TaskRequest, TaskResult
+from robofarm import db, robot
+from robofarm.coordinator.config import RunConfig
+from robofarm.coordinator.dispatch import Dispatcher
+from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled
+from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
+from robofarm.coordinator.population_diversity import Diversity, population_diversity
+from robofarm.worker.task import TaskRequest, TaskResult
 
 
 @dataclass(frozen=True, slots=True)

@@ -10,8 +10,8 @@ the transaction, see its docstring), ``retry`` (transient-error retries), ``erro
 ``bench`` (write-path timing).
 """
 
-from db.bench import bench_writes
-from db.engine import (
+from robofarm.db.bench import bench_writes
+from robofarm.db.engine import (
     DEFAULT_DATABASE_URL,
     ENV_DATABASE_URL,
     SessionFactory,
@@ -20,9 +20,9 @@ from db.engine import (
     resolve_url,
     session_factory,
 )
-from db.errors import NotFoundError, TransientError
-from db.migration import current_revision, head_revision, migrate
-from db.models import (
+from robofarm.db.errors import NotFoundError, TransientError
+from robofarm.db.migration import current_revision, head_revision, migrate
+from robofarm.db.models import (
     ROBOT_STATUSES,
     RUN_STATUSES,
     TERMINAL_RUN_STATUSES,
@@ -33,7 +33,7 @@ from db.models import (
     Run,
     Sample,
 )
-from db.queries import (
+from robofarm.db.queries import (
     add_robots,
     best_robots,
     cancel_run,
@@ -63,8 +63,8 @@ from db.queries import (
     survived_generations,
     write_generation,
 )
-from db.retry import RETRIED_ERRORS, is_transient, with_retries
-from db.rows import (
+from robofarm.db.retry import RETRIED_ERRORS, is_transient, with_retries
+from robofarm.db.rows import (
     GenerationStats,
     GenerationStatsRow,
     NewRobot,

@@ -17,9 +17,9 @@ from typing import Any
 
 from sqlalchemy import URL
 
-from db.engine import SessionFactory, make_engine, session_factory
-from db.migration import migrate
-from db.queries import (
+from robofarm.db.engine import SessionFactory, make_engine, session_factory
+from robofarm.db.migration import migrate
+from robofarm.db.queries import (
     add_robots,
     create_run,
     delete_run,
@@ -27,7 +27,7 @@ from db.queries import (
     record_results,
     write_generation,
 )
-from db.rows import GenerationStats, NewRobot, RobotResult
+from robofarm.db.rows import GenerationStats, NewRobot, RobotResult
 
 __all__ = ["bench_writes"]
 

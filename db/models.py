@@ -35,7 +35,7 @@ from sqlalchemy import (
 from sqlalchemy.dialects.postgresql import JSONB
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 
-from db.types import UTCDateTime, utcnow
+from robofarm.db.types import UTCDateTime, utcnow
 
 __all__ = [
     "ROBOT_STATUSES",

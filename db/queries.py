@@ -51,8 +51,8 @@ from sqlalchemy import (
 )
 from sqlalchemy.orm import InstrumentedAttribute, Session
 
-from db.errors import NotFoundError
-from db.models import (
+from robofarm.db.errors import NotFoundError
+from robofarm.db.models import (
     ROBOT_STATUSES,
     RUN_STATUSES,
     TERMINAL_RUN_STATUSES,
@@ -62,7 +62,7 @@ from db.models import (
     Run,
     Sample,
 )
-from db.rows import (
+from robofarm.db.rows import (
     GenerationStats,
     GenerationStatsRow,
     NewRobot,
@@ -72,7 +72,7 @@ from db.rows import (
     RunRow,
     SampleRow,
 )
-from db.types import UTCDateTime, utcnow
+from robofarm.db.types import UTCDateTime, utcnow
 
 __all__ = [
     "add_robots",

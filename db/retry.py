@@ -24,7 +24,7 @@ from typing import Final, TypeVar
 
 from sqlalchemy.exc import DisconnectionError, InterfaceError, OperationalError
 
-from db.errors import TransientError
+from robofarm.db.errors import TransientError
 
 __all__ = ["RETRIED_ERRORS", "is_transient", "with_retries"]
 

@@ -9,10 +9,10 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-import robot
-from worker import collision
-from worker.presets import PRESETS, get_preset
-from worker.simulation import simulator_for
+from robofarm import robot
+from robofarm.worker import collision
+from robofarm.worker.presets import PRESETS, get_preset
+from robofarm.worker.simulation import simulator_for
 
 
 def bench_robot(*, size: int = 20, min_hinges: int = 6, seed: int = 0) -> robot.Genome:
@@ -125,7 +125,7 @@ def bench_learn(*, seed: int = 0, budget: int = 30, preset: str = "paper") -> di
     ``learn`` records) and CPU seconds of this process are given: on a shared machine the
     wall clock mostly measures the neighbours, CPU time the work itself.
     """
-    from worker.learning import LearningSettings, learn
+    from robofarm.worker.learning import LearningSettings, learn
 
     genome = learn_robot(seed=seed)
     body = robot.develop(genome)
@@ -180,8 +180,8 @@ def bench_fidelity(*, robots: int = 100, seed: int = 0, realisations: int = 1) -
 def bench_diversity(*, seed: int = 0) -> dict[str, object]:
     """Both stored measures: zss (timed against the zss library) and, under ``paper``, the
     paper's top-down distance on 200 random genomes with its ratio to zss."""
-    from coordinator.diversity import bench_diversity as run
-    from coordinator.paper_ted import bench_paper_diversity
+    from robofarm.coordinator.diversity import bench_diversity as run
+    from robofarm.coordinator.paper_ted import bench_paper_diversity
 
     return {**run(seed=seed), "paper": bench_paper_diversity(seed=seed)}
 
@@ -189,6 +189,6 @@ def bench_diversity(*, seed: int = 0) -> dict[str, object]:
 def bench_coordinator(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     """The coordinator's share of a generation (goal <= 1 %), on SQLite and PostgreSQL;
     ``quick`` times the real worker on 5 samples instead of 30 and scales."""
-    from coordinator.bench import bench_coordinator as run
+    from robofarm.coordinator.bench import bench_coordinator as run
 
     return run(worker_samples=5 if quick else None, seed=seed)

@@ -16,12 +16,12 @@ from typing import TYPE_CHECKING, NoReturn
 import numpy as np
 from sqlalchemy.exc import OperationalError
 
-import robot
-from coordinator.errors import FarmError, LeaseError, RunCancelled
+from robofarm import robot
+from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
 
 if TYPE_CHECKING:
-    from db import SessionFactory
-from worker.presets import PRESETS, get_preset
+    from robofarm.db import SessionFactory
+from robofarm.worker.presets import PRESETS, get_preset
 
 USAGE_ERROR = 2
 
@@ -102,7 +102,7 @@ def cmd_genome_mutate(args: argparse.Namespace) -> int:
 
 
 def cmd_mjcf(args: argparse.Namespace) -> int:
-    from worker.model import mjcf
+    from robofarm.worker.model import mjcf
 
     genome = read_genome(args.file)
     body = robot.develop(genome)
@@ -167,7 +167,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def _bench_farm(*, quick: bool, seed: int) -> dict[str, object]:
-    from coordinator.farmbench import bench_farm
+    from robofarm.coordinator.farmbench import bench_farm
 
     return bench_farm(quick=quick, seed=seed)
 
@@ -218,7 +218,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _sessions(url: str | None) -> SessionFactory:
-    import db
+    from robofarm import db
 
     engine = db.make_engine(url)
     db.migrate(engine)
@@ -298,7 +298,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 def cmd_cancel(args: argparse.Namespace) -> int:
-    import db
+    from robofarm import db
 
     sessions = _sessions(args.db)
     with sessions() as session:
@@ -316,8 +316,8 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 def cmd_node(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from coordinator.rayenv import shell_exports
     from robofarm import node
+    from robofarm.coordinator.rayenv import shell_exports
 
     if args.role == "token":
         if args.out is None:
@@ -370,7 +370,7 @@ def cmd_recheck(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from analysis import format_run_ids, parse_run_ids, write_report
+    from robofarm.analysis import format_run_ids, parse_run_ids, write_report
 
     run_ids = None if args.runs is None else parse_run_ids(args.runs)
     report = write_report(url=args.db, out=args.out, run_ids=run_ids, force=args.force)

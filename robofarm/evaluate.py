@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 from tqdm import tqdm
 
-import robot
-from worker.learnable import learn_built
-from worker.learning import LearningSettings
-from worker.presets import PhysicsPreset
-from worker.simulation import simulator_for
+from robofarm import robot
+from robofarm.worker.learnable import learn_built
+from robofarm.worker.learning import LearningSettings
+from robofarm.worker.presets import PhysicsPreset
+from robofarm.worker.simulation import simulator_for
 
 
 def evaluate_command(

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.stats import spearmanr
 
-import robot
-from worker.presets import PAPER, PhysicsPreset, get_preset
-from worker.simulation import simulator_for
+from robofarm import robot
+from robofarm.worker.presets import PAPER, PhysicsPreset, get_preset
+from robofarm.worker.simulation import simulator_for
 
 SHIFT = 0.001
 

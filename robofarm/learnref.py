@@ -43,11 +43,11 @@ from typing import IO
 import numpy as np
 from scipy import stats
 
-import robot
-from worker.learnable import learnable_pairs
-from worker.learning import LearningSettings, learn
-from worker.presets import get_preset
-from worker.simulation import Simulator, simulator_for
+from robofarm import robot
+from robofarm.worker.learnable import learnable_pairs
+from robofarm.worker.learning import LearningSettings, learn
+from robofarm.worker.presets import get_preset
+from robofarm.worker.simulation import Simulator, simulator_for
 
 __all__ = ["JobResult", "ReferenceServer", "Run", "compare", "main", "reference_learn"]
 

@@ -20,9 +20,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-import robot
-from worker.model import compile_robot
-from worker.presets import get_preset
+from robofarm import robot
+from robofarm.worker.model import compile_robot
+from robofarm.worker.presets import get_preset
 
 
 def _robofarm_facts(genome: robot.Genome, physics: str) -> dict[str, Any]:

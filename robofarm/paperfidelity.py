@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 from scipy.stats import spearmanr
 
-import robot
-from worker.presets import get_preset
-from worker.simulation import simulator_for
+from robofarm import robot
+from robofarm.worker.presets import get_preset
+from robofarm.worker.simulation import simulator_for
 
 
 def _robofarm(job: tuple[str, str, str, float | None]) -> dict[str, Any]:

@@ -21,8 +21,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from worker.fitness import paper_score
-from worker.schedule import paper_schedule
+from robofarm.worker.fitness import paper_score
+from robofarm.worker.schedule import paper_schedule
 
 CONTROL_HZ = 20.0
 FREQUENCY = 4.0

@@ -16,10 +16,9 @@ import numpy as np
 from scipy.stats import spearmanr
 from tqdm import tqdm
 
-import db
-import robot
-from worker.presets import PhysicsPreset, get_preset
-from worker.simulation import evaluate_genome
+from robofarm import db, robot
+from robofarm.worker.presets import PhysicsPreset, get_preset
+from robofarm.worker.simulation import evaluate_genome
 
 
 @dataclass(frozen=True, slots=True)

@@ -11,11 +11,11 @@ from typing import Any
 
 from tqdm import tqdm
 
-import db
-from coordinator.config import ConfigError, RunConfig, build_config, parse_value
-from coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
-from coordinator.errors import LeaseError
-from coordinator.runner import Coordinator, Progress
+from robofarm import db
+from robofarm.coordinator.config import ConfigError, RunConfig, build_config, parse_value
+from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
+from robofarm.coordinator.errors import LeaseError
+from robofarm.coordinator.runner import Coordinator, Progress
 
 
 class ProgressBar:

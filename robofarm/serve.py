@@ -22,9 +22,9 @@ from fastapi import FastAPI
 from sqlalchemy import Engine
 from sqlalchemy.exc import OperationalError
 
-import db
-from coordinator.dispatch import Dispatcher
-from coordinator.errors import FarmError
+from robofarm import db
+from robofarm.coordinator.dispatch import Dispatcher
+from robofarm.coordinator.errors import FarmError
 
 STOP_GRACE_SECONDS = 30.0
 """How long shutting down waits for the coordinator: with Ray it stops within a second;
@@ -178,7 +178,7 @@ def serve(
     concurrent_runs: int = 1,
 ) -> int:
     """Serve the API until SIGINT/SIGTERM; returns the exit code (0 after a clean stop)."""
-    from api import create_app
+    from robofarm.api import create_app
     from robofarm.runs import make_dispatcher
 
     if not coordinator and (local or ray_address):

@@ -4,7 +4,7 @@ Pure Python and numpy: nothing here knows about MuJoCo, the database or Ray, so 
 other package can depend on it and it can be tested in milliseconds.
 """
 
-from robot.body import (
+from robofarm.robot.body import (
     Body,
     PlacedModule,
     UnbuiltModule,
@@ -14,9 +14,9 @@ from robot.body import (
     develop,
     mirror_module,
 )
-from robot.edits import insert_module, remove_module
-from robot.errors import GenomeError
-from robot.genome import (
+from robofarm.robot.edits import insert_module, remove_module
+from robofarm.robot.errors import GenomeError
+from robofarm.robot.genome import (
     Brick,
     Core,
     Genome,
@@ -28,9 +28,9 @@ from robot.genome import (
     walk,
     with_parameters,
 )
-from robot.operators import MutationSettings, RandomGenomeSettings, mutate, random_genome
-from robot.serialization import FORMAT, dumps, from_dict, loads, to_dict
-from robot.size import (
+from robofarm.robot.operators import MutationSettings, RandomGenomeSettings, mutate, random_genome
+from robofarm.robot.serialization import FORMAT, dumps, from_dict, loads, to_dict
+from robofarm.robot.size import (
     GENOME_SIZE_LIMIT,
     INITIAL_SIZE_RANGE,
     MAX_BUILT_MODULES,
@@ -39,7 +39,7 @@ from robot.size import (
     genome_hinge_count,
     genome_size,
 )
-from robot.tree import LabelledTree, labelled_tree
+from robofarm.robot.tree import LabelledTree, labelled_tree
 
 __all__ = [
     "FORMAT",

@@ -19,8 +19,19 @@ from typing import Literal, TypeAlias
 import numpy as np
 import numpy.typing as npt
 
-from robot.genome import Brick, Core, Genome, Hinge, Module, Node, Path, children, hinges, path_text
-from robot.size import MAX_BUILT_MODULES, genome_size
+from robofarm.robot.genome import (
+    Brick,
+    Core,
+    Genome,
+    Hinge,
+    Module,
+    Node,
+    Path,
+    children,
+    hinges,
+    path_text,
+)
+from robofarm.robot.size import MAX_BUILT_MODULES, genome_size
 
 IntMatrix = npt.NDArray[np.int64]
 Cell: TypeAlias = tuple[int, int, int]

@@ -10,7 +10,17 @@ from __future__ import annotations
 
 from dataclasses import replace
 
-from robot.genome import Brick, Core, Genome, Hinge, Module, Path, children, get_node, set_node
+from robofarm.robot.genome import (
+    Brick,
+    Core,
+    Genome,
+    Hinge,
+    Module,
+    Path,
+    children,
+    get_node,
+    set_node,
+)
 
 # Where the removed module's children go when its parent is the core, by the child's slot.
 # The paper keeps a child's own slot name, so a child lands on the core's slot of that name

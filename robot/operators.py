@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from robot.edits import insert_module, remove_module
-from robot.genome import (
+from robofarm.robot.edits import insert_module, remove_module
+from robofarm.robot.genome import (
     ROTATIONS,
     Brick,
     Genome,
@@ -25,7 +25,7 @@ from robot.genome import (
     set_node,
     walk,
 )
-from robot.size import GENOME_SIZE_LIMIT, INITIAL_SIZE_RANGE, genome_size
+from robofarm.robot.size import GENOME_SIZE_LIMIT, INITIAL_SIZE_RANGE, genome_size
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

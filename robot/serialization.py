@@ -16,8 +16,8 @@ import json
 import math
 from typing import Any
 
-from robot.errors import GenomeError
-from robot.genome import (
+from robofarm.robot.errors import GenomeError
+from robofarm.robot.genome import (
     BRICK_SLOTS,
     CORE_SLOTS,
     HINGE_SLOTS,

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 
-from robot.genome import Genome, Hinge, Module, children
+from robofarm.robot.genome import Genome, Hinge, Module, children
 
 PAPER_MAX_MODULES = 20
 """The paper's ``MAX_NUMBER_OF_MODULES`` (``config.py:19``)."""

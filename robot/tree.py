@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import TypeAlias
 
-from robot.genome import Genome, Node, children
+from robofarm.robot.genome import Genome, Node, children
 
 LabelledTree: TypeAlias = tuple[str, tuple["LabelledTree", ...]]
 

@@ -14,8 +14,8 @@ from sqlalchemy import create_engine, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.pool import NullPool
 
-from coordinator.dispatch import LocalDispatcher
-from worker.task import TaskRequest, TaskResult
+from robofarm.coordinator.dispatch import LocalDispatcher
+from robofarm.worker.task import TaskRequest, TaskResult
 
 POSTGRES_ADMIN = os.environ.get(
     "ROBOFARM_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -101,7 +101,7 @@ def run_cli(
 
 def dump_run_at(url: str, run_id: int) -> dict[str, Any]:
     """``db.dump_run`` of a run in the database at ``url``, on an engine of its own."""
-    import db
+    from robofarm import db
 
     engine = db.make_engine(url)
     try:

@@ -4,10 +4,10 @@ Workers are stateless: a task gets a genome and seeds, returns numbers, and neve
 the database, so any number of them on any machine give the same results.
 """
 
-from worker.model import RobotModel, build_spec, compile_robot, mjcf
-from worker.presets import FAST, PAPER, PRESETS, PhysicsPreset, get_preset
-from worker.simulation import Evaluation, Simulator, evaluate_genome, simulator_for
-from worker.terrain import Terrain, TerrainSettings, make_terrain
+from robofarm.worker.model import RobotModel, build_spec, compile_robot, mjcf
+from robofarm.worker.presets import FAST, PAPER, PRESETS, PhysicsPreset, get_preset
+from robofarm.worker.simulation import Evaluation, Simulator, evaluate_genome, simulator_for
+from robofarm.worker.terrain import Terrain, TerrainSettings, make_terrain
 
 __all__ = [
     "FAST",

@@ -13,8 +13,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from worker.learning import LearningResult, LearningSettings, Objective, Sample, learn
-from worker.model import RobotModel
+from robofarm.worker.learning import LearningResult, LearningSettings, Objective, Sample, learn
+from robofarm.worker.model import RobotModel
 
 
 def learnable_pairs(robot: RobotModel) -> tuple[int, ...]:

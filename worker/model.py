@@ -30,11 +30,17 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from robot import Body
-from worker import collision
-from worker import geometry as geo
-from worker.presets import HINGE_CONTACTS, PhysicsPreset
-from worker.terrain import HeightField, Terrain, TerrainSettings, make_terrain, paper_terrain
+from robofarm.robot import Body
+from robofarm.worker import collision
+from robofarm.worker import geometry as geo
+from robofarm.worker.presets import HINGE_CONTACTS, PhysicsPreset
+from robofarm.worker.terrain import (
+    HeightField,
+    Terrain,
+    TerrainSettings,
+    make_terrain,
+    paper_terrain,
+)
 
 FloatArray = npt.NDArray[np.float64]
 Ground = Terrain | HeightField

@@ -20,12 +20,12 @@ import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from robot import Body, Genome, develop, parameters
-from worker.fitness import ZeroedBy, paper_score
-from worker.geometry import HINGE_RANGE
-from worker.model import Ground, RobotModel, compile_robot
-from worker.presets import PhysicsPreset
-from worker.schedule import Schedule, paper_schedule, v1_schedule
+from robofarm.robot import Body, Genome, develop, parameters
+from robofarm.worker.fitness import ZeroedBy, paper_score
+from robofarm.worker.geometry import HINGE_RANGE
+from robofarm.worker.model import Ground, RobotModel, compile_robot
+from robofarm.worker.presets import PhysicsPreset
+from robofarm.worker.schedule import Schedule, paper_schedule, v1_schedule
 
 FloatArray = npt.NDArray[np.float64]
 

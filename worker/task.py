@@ -13,11 +13,11 @@ import socket
 import time
 from dataclasses import dataclass
 
-import robot
-from worker.learnable import learn_built
-from worker.learning import LearningSettings
-from worker.presets import get_preset
-from worker.simulation import simulator_for
+from robofarm import robot
+from robofarm.worker.learnable import learn_built
+from robofarm.worker.learning import LearningSettings
+from robofarm.worker.presets import get_preset
+from robofarm.worker.simulation import simulator_for
 
 
 @dataclass(frozen=True, slots=True)

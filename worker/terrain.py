@@ -26,7 +26,7 @@ from typing import Literal
 import numpy as np
 import numpy.typing as npt
 
-from worker.perlin import pnoise2
+from robofarm.worker.perlin import pnoise2
 
 FloatArray = npt.NDArray[np.float64]
 

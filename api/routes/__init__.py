@@ -2,7 +2,7 @@
 
 from fastapi import APIRouter
 
-from api.routes import health, page, robots, runs
+from robofarm.api.routes import health, page, robots, runs
 
 api_router = APIRouter()
 api_router.include_router(health.router)

@@ -5,8 +5,8 @@ from __future__ import annotations
 from fastapi import APIRouter
 from sqlalchemy import text
 
-from api.deps import SessionDep
-from api.schemas import Health
+from robofarm.api.deps import SessionDep
+from robofarm.api.schemas import Health
 
 router = APIRouter(tags=["health"])
 

@@ -11,7 +11,7 @@ from typing import Any
 from fastapi import HTTPException, status
 from sqlalchemy.orm import Session
 
-import db
+from robofarm import db
 
 NO_RUN: dict[int | str, dict[str, Any]] = {404: {"description": "no run with this id"}}
 NO_ROBOT: dict[int | str, dict[str, Any]] = {

@@ -13,11 +13,11 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Query
 from fastapi.responses import Response
 
-import db
-from api import queries
-from api.deps import MAX_ID, RobotId, RunId, SessionDep
-from api.routes.lookup import NO_ROBOT, NO_RUN, robot_or_404, run_or_404
-from api.schemas import RobotDetail, RobotListed, SamplePublic
+from robofarm import db
+from robofarm.api import queries
+from robofarm.api.deps import MAX_ID, RobotId, RunId, SessionDep
+from robofarm.api.routes.lookup import NO_ROBOT, NO_RUN, robot_or_404, run_or_404
+from robofarm.api.schemas import RobotDetail, RobotListed, SamplePublic
 
 router = APIRouter(prefix="/runs/{run_id}/robots", tags=["robots"])
 

@@ -11,11 +11,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, HTTPException, Query, status
 
-import db
-from api import queries
-from api.deps import RunId, SessionDep
-from api.routes.lookup import NO_RUN, run_or_404
-from api.schemas import (
+from robofarm import db
+from robofarm.api import queries
+from robofarm.api.deps import RunId, SessionDep
+from robofarm.api.routes.lookup import NO_RUN, run_or_404
+from robofarm.api.schemas import (
     GenerationPublic,
     RobotPublic,
     RunCreate,
@@ -24,7 +24,7 @@ from api.schemas import (
     RunPublic,
     RunStatus,
 )
-from api.validation import run_config
+from robofarm.api.validation import run_config
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 

@@ -7,8 +7,8 @@ from __future__ import annotations
 from alembic import context
 from sqlalchemy import Connection
 
-from db.engine import make_engine, parse_url
-from db.models import Base
+from robofarm.db.engine import make_engine, parse_url
+from robofarm.db.models import Base
 
 config = context.config
 target_metadata = Base.metadata

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import pytest
 
-import db
-from analysis import RunData
-from coordinator.config import build_config
-from coordinator.runner import Coordinator
+from robofarm import db
+from robofarm.analysis import RunData
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.runner import Coordinator
 from robofarm.runs import serve_runs
 from tests.conftest import TINY, Crash, CrashingDispatcher
 

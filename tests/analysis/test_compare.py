@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy import stats as scipy_stats
 
-from analysis import (
+from robofarm.analysis import (
     a12,
     compare_conditions,
     effect_magnitude,

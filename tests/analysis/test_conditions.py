@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
-from analysis import config_order, group_conditions, load_dataset, shared_config, varying_keys
-from analysis.conditions import flatten_config
+from robofarm.analysis import (
+    config_order,
+    group_conditions,
+    load_dataset,
+    shared_config,
+    varying_keys,
+)
+from robofarm.analysis.conditions import flatten_config
 from tests.analysis.conftest import LABELS, make_run
 
 

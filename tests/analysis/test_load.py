@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-import db
-from analysis import format_run_ids, load_dataset, parse_run_ids
+from robofarm import db
+from robofarm.analysis import format_run_ids, load_dataset, parse_run_ids
 from tests.analysis.conftest import stats_of
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from analysis import REPORT_FILES, write_report
+from robofarm.analysis import REPORT_FILES, write_report
 from robofarm.cli import main
 from tests.analysis.conftest import LABELS, build_study
 from tests.conftest import run_cli

@@ -11,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy import stats as scipy_stats
 
-from analysis import (
+from robofarm.analysis import (
     evaluation_grid,
     group_conditions,
     interpolate,

@@ -10,8 +10,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from analysis import Series, line_chart
-from analysis.svg import nice_ticks, tick_label
+from robofarm.analysis import Series, line_chart
+from robofarm.analysis.svg import nice_ticks, tick_label
 
 NS = {"svg": "http://www.w3.org/2000/svg"}
 

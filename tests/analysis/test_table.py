@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 import io
 
-from analysis import generations_csv, group_conditions, load_dataset
+from robofarm.analysis import generations_csv, group_conditions, load_dataset
 from tests.analysis.conftest import LABELS, stats_of
 
 

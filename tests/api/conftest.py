@@ -9,8 +9,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-import db
-from api import create_app
+from robofarm import db
+from robofarm.api import create_app
 from robofarm.runs import serve_runs
 from tests.conftest import TINY
 

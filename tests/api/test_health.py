@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from fastapi.testclient import TestClient
 
-import db
-from api import create_app
+from robofarm import db
+from robofarm.api import create_app
 
 
 def test_health_reports_ok_and_the_dialect(client: TestClient, database_url: str) -> None:

@@ -22,10 +22,9 @@ import pytest
 import uvicorn
 from fastapi.testclient import TestClient
 
-import db
-import robot
-from api import create_app
-from api.routes.page import ASSETS
+from robofarm import db, robot
+from robofarm.api import create_app
+from robofarm.api.routes.page import ASSETS
 from tests.api.conftest import drive_all, launch
 
 if TYPE_CHECKING:

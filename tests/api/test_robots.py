@@ -12,13 +12,12 @@ import numpy as np
 from fastapi.testclient import TestClient
 from sqlalchemy import select
 
-import db
-import robot
-from api.schemas import RobotStatus
-from coordinator.config import RunConfig
+from robofarm import db, robot
+from robofarm.api.schemas import RobotStatus
+from robofarm.coordinator.config import RunConfig
+from robofarm.worker.model import mjcf
+from robofarm.worker.presets import get_preset
 from tests.api.conftest import drive_all, launch
-from worker.model import mjcf
-from worker.presets import get_preset
 
 
 def _finished_run(client: TestClient, sessions: db.SessionFactory) -> tuple[int, RunConfig]:

@@ -12,17 +12,16 @@ from typing import Any, get_args
 from fastapi.testclient import TestClient
 from sqlalchemy import update
 
-import db
-import robot
-from api.schemas import RunStatus
-from coordinator.config import RunConfig, build_config
-from coordinator.dispatch import LocalDispatcher
-from coordinator.errors import RunCancelled
-from coordinator.runner import Coordinator
+from robofarm import db, robot
+from robofarm.api.schemas import RunStatus
+from robofarm.coordinator.config import RunConfig, build_config
+from robofarm.coordinator.dispatch import LocalDispatcher
+from robofarm.coordinator.errors import RunCancelled
+from robofarm.coordinator.runner import Coordinator
+from robofarm.worker import evaluate_genome, get_preset
+from robofarm.worker.task import TaskRequest, TaskResult
 from tests.api.conftest import drive_all, launch
 from tests.conftest import TINY
-from worker import evaluate_genome, get_preset
-from worker.task import TaskRequest, TaskResult
 
 
 def _wait_for(

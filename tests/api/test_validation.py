@@ -7,8 +7,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-import db
-from coordinator.config import ConfigError, build_config
+from robofarm import db
+from robofarm.coordinator.config import ConfigError, build_config
 from tests.api.conftest import run_count
 
 # (body, where the error points, words of the rule); each body holds one mistake.

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-import robot
-from coordinator.bench import (
+from robofarm import robot
+from robofarm.coordinator.bench import (
     FARM_CPUS,
     GOAL,
     StandInDispatcher,
@@ -16,7 +16,7 @@ from coordinator.bench import (
     measure_worker,
     stand_in_result,
 )
-from worker.task import TaskRequest
+from robofarm.worker.task import TaskRequest
 
 GENOME = robot.random_genome(np.random.default_rng(0))
 DIMENSION = len(robot.parameters(GENOME))

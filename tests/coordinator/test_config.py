@@ -1,6 +1,6 @@
 import pytest
 
-from coordinator.config import ConfigError, RunConfig, build_config, parse_value
+from robofarm.coordinator.config import ConfigError, RunConfig, build_config, parse_value
 
 
 def test_paper_defaults_match_design() -> None:

@@ -11,8 +11,8 @@ import zss
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from coordinator import diversity
-from coordinator.diversity import (
+from robofarm.coordinator import diversity
+from robofarm.coordinator.diversity import (
     LabelledTree,
     bench_diversity,
     mean_pairwise_distance,

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import robot
-from coordinator import selection
-from coordinator.config import build_config
-from coordinator.evolution import Evolution, Individual
+from robofarm import robot
+from robofarm.coordinator import selection
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.evolution import Evolution, Individual
 
 
 def _score(individual: Individual) -> Individual:

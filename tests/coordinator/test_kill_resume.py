@@ -10,8 +10,8 @@ import time
 import pytest
 from sqlalchemy import func, select
 
-import db
-from db.models import Robot
+from robofarm import db
+from robofarm.db.models import Robot
 from tests.conftest import TINY, dump_run_at, robofarm_command, run_cli
 
 SETS = [f"--set={k}={'null' if v is None else v}" for k, v in TINY.items()]

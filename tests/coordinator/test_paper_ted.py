@@ -16,22 +16,22 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import robot
-from coordinator import paper_ted
-from coordinator.diversity import (
+from robofarm import robot
+from robofarm.coordinator import paper_ted
+from robofarm.coordinator.diversity import (
     LabelledTree,
     pairwise_distance_matrix,
     random_tree,
     tree_edit_distance,
 )
-from coordinator.paper_ted import (
+from robofarm.coordinator.paper_ted import (
     diversity_paper,
     mean_paper_distance,
     paper_distance_matrix,
     paper_tree,
     paper_tree_edit_distance,
 )
-from robot import Brick, Core, Genome, Hinge
+from robofarm.robot import Brick, Core, Genome, Hinge
 
 GOLDEN = Path(__file__).parent / "data" / "paper_ted_golden.json"
 

@@ -23,12 +23,12 @@ import pytest
 from sqlalchemy import create_engine, text
 from sqlalchemy.pool import NullPool
 
-import db
-from coordinator.config import build_config
-from coordinator.dispatch import LocalDispatcher
-from coordinator.runner import Coordinator
+from robofarm import db
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.dispatch import LocalDispatcher
+from robofarm.coordinator.runner import Coordinator
+from robofarm.worker.task import TaskRequest, TaskResult
 from tests.conftest import POSTGRES_ADMIN, TINY, postgres_server_up
-from worker.task import TaskRequest, TaskResult
 
 pytestmark = [pytest.mark.postgres, pytest.mark.slow]
 
@@ -131,7 +131,7 @@ def test_a_postgres_restart_mid_run_costs_retries_not_the_run(
     Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(reference)
     run_id = _new_run(sessions)
     dispatcher = RestartingDispatcher(RESTART_AFTER)
-    caplog.set_level(logging.WARNING, logger="db.retry")
+    caplog.set_level(logging.WARNING, logger="robofarm.db.retry")
     try:
         Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)
     finally:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import pytest
 
-import db
-from coordinator.config import build_config
-from coordinator.dispatch import LocalDispatcher, RayDispatcher
-from coordinator.runner import Coordinator
+from robofarm import db
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.dispatch import LocalDispatcher, RayDispatcher
+from robofarm.coordinator.runner import Coordinator
+from robofarm.worker.task import TaskRequest
 from tests.conftest import TINY
-from worker.task import TaskRequest
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
@@ -82,7 +82,7 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
 
     import ray
 
-    from coordinator.errors import RunCancelled
+    from robofarm.coordinator.errors import RunCancelled
 
     engine = db.make_engine(f"sqlite:///{tmp_path / 'cancel.sqlite'}")
     db.migrate(engine)

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from coordinator.errors import FarmError
-from coordinator.rayenv import CLUSTER_ENV, apply_cluster_env, shell_exports
+from robofarm.coordinator.errors import FarmError
+from robofarm.coordinator.rayenv import CLUSTER_ENV, apply_cluster_env, shell_exports
 
 
 def test_defaults_fill_in_but_never_override_the_users_settings() -> None:
@@ -41,7 +41,7 @@ def test_exports_are_shell_lines_of_every_setting() -> None:
 _EMBEDDED = textwrap.dedent(
     """
     import sys, ray
-    from coordinator.dispatch import RayDispatcher
+    from robofarm.coordinator.dispatch import RayDispatcher
     d = RayDispatcher(num_cpus=1)
     print(ray.get_runtime_context().gcs_address, flush=True)
     sys.stdin.read()

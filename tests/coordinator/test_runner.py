@@ -10,15 +10,14 @@ from dataclasses import astuple
 import pytest
 from sqlalchemy import update
 
-import db
-import robot
-from coordinator.config import build_config
-from coordinator.dispatch import LocalDispatcher
-from coordinator.errors import RunCancelled
-from coordinator.population_diversity import population_diversity
-from coordinator.runner import Coordinator, LeaseError
+from robofarm import db, robot
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.dispatch import LocalDispatcher
+from robofarm.coordinator.errors import RunCancelled
+from robofarm.coordinator.population_diversity import population_diversity
+from robofarm.coordinator.runner import Coordinator, LeaseError
+from robofarm.worker.task import TaskRequest, TaskResult
 from tests.conftest import TINY, Crash, CrashingDispatcher
-from worker.task import TaskRequest, TaskResult
 
 
 class ShuffledDispatcher:
@@ -200,7 +199,7 @@ def test_cancelling_a_run_stops_its_coordinator_and_keeps_what_was_done(sqlite_u
 def test_a_stopped_coordinator_frees_the_run_at_once_and_it_resumes_identically(
     sqlite_url: str,
 ) -> None:
-    from coordinator.errors import CoordinatorStopped
+    from robofarm.coordinator.errors import CoordinatorStopped
 
     sessions = _sessions(sqlite_url)
     reference = _new_run(sessions, seed=21)

@@ -7,7 +7,7 @@ import threading
 from hypothesis import given
 from hypothesis import strategies as st
 
-from coordinator.dispatch import CpuSlots
+from robofarm.coordinator.dispatch import CpuSlots
 
 
 def test_take_grants_only_free_slots_and_give_returns_them() -> None:

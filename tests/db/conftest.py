@@ -22,7 +22,7 @@ from sqlalchemy import Engine, create_engine, make_url, text
 from sqlalchemy.exc import OperationalError
 from sqlalchemy.pool import NullPool
 
-import db
+from robofarm import db
 from tests.db.processes import CONTENDERS
 
 POSTGRES_ADMIN_URL = os.environ.get(

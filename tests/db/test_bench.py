@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import db
+from robofarm import db
 
 
 def test_bench_writes(db_url: str) -> None:

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 from sqlalchemy import text
 
-import db
-from db.engine import SQLITE_BUSY_TIMEOUT_MS
+from robofarm import db
+from robofarm.db.engine import SQLITE_BUSY_TIMEOUT_MS
 
 
 @pytest.mark.parametrize(
@@ -76,7 +76,7 @@ def test_session_factory_keeps_objects_usable_after_commit(sessions: db.SessionF
 def test_postgres_password_comes_from_a_secret_file_unless_the_url_has_one(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
-    from db.engine import ENV_PASSWORD_FILE, parse_url
+    from robofarm.db.engine import ENV_PASSWORD_FILE, parse_url
 
     secret = tmp_path / "pg_password"
     secret.write_text("s3cret\n")

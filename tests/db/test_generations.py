@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 from sqlalchemy import update
 
-import db
+from robofarm import db
 
 STATS = db.GenerationStats(best=3.0, mean=2.0, std=0.5, best_so_far=3.0, wall_seconds=12.0)
 

@@ -9,8 +9,8 @@ from typing import Any
 from alembic import command
 from sqlalchemy import Engine, inspect
 
-import db
-from db.migration import alembic_config
+from robofarm import db
+from robofarm.db.migration import alembic_config
 
 OLD_CONFIGS: list[dict[str, Any]] = [
     {"population_size": 4, "physics": "paper", "duration": 30.0},

@@ -13,8 +13,8 @@ from alembic.autogenerate import compare_metadata
 from alembic.runtime.migration import MigrationContext
 from sqlalchemy import inspect
 
-import db
-from db.migration import alembic_config
+from robofarm import db
+from robofarm.db.migration import alembic_config
 from tests.db.processes import CONTENDERS, race, wait_until
 
 TABLES = {"runs", "robots", "population", "generation_stats", "samples", "alembic_version"}

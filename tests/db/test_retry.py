@@ -8,7 +8,7 @@ import pytest
 from sqlalchemy import Engine, text
 from sqlalchemy.exc import IntegrityError, InterfaceError, OperationalError
 
-import db
+from robofarm import db
 
 
 def _operational(message: str) -> OperationalError:

@@ -11,7 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from sqlalchemy import func, select, text
 
-import db
+from robofarm import db
 
 
 def genome(robot_id: int) -> str:

@@ -12,7 +12,7 @@ from multiprocessing.pool import Pool
 
 import pytest
 
-import db
+from robofarm import db
 from tests.db.processes import race, wait_until
 
 T0 = datetime(2026, 1, 1, 12, 0, tzinfo=UTC)

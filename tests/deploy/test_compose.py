@@ -16,8 +16,8 @@ from typing import Any
 import pytest
 import yaml
 
-from coordinator.rayenv import CLUSTER_ENV
 from robofarm.cli import build_parser
+from robofarm.coordinator.rayenv import CLUSTER_ENV
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -29,11 +29,11 @@ import pytest
 import yaml
 from sqlalchemy import func, select
 
-import db
-from coordinator.config import build_config
-from coordinator.dispatch import LocalDispatcher
-from coordinator.runner import Coordinator
-from db.models import Robot
+from robofarm import db
+from robofarm.coordinator.config import build_config
+from robofarm.coordinator.dispatch import LocalDispatcher
+from robofarm.coordinator.runner import Coordinator
+from robofarm.db.models import Robot
 from tests.conftest import TINY
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow, pytest.mark.postgres]

@@ -17,8 +17,8 @@ from typing import Any
 import pytest
 from sqlalchemy import func, select
 
-import db
-from db.models import Robot, Sample
+from robofarm import db
+from robofarm.db.models import Robot, Sample
 from tests.conftest import dump_run_at
 from tests.farm.netns import PYTHON, Host, RayCluster, json_tail
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from robofarm.benchmarks import bench_sim
-from worker.schedule import paper_schedule
+from robofarm.worker.schedule import paper_schedule
 
 
 def test_bench_sim_measures_both_presets_with_and_without_the_native_filter() -> None:

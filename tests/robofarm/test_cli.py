@@ -7,7 +7,7 @@ import json
 import mujoco
 import pytest
 
-import robot
+from robofarm import robot
 from tests.conftest import run_cli
 
 

@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import db
-import robot
+from robofarm import db, robot
+from robofarm.worker import evaluate_genome, get_preset
 from tests.conftest import run_cli
-from worker import evaluate_genome, get_preset
 
 _TINY = [
     "--set", "population_size=4", "--set", "offspring_size=4", "--set", "tournament_size=2",

@@ -9,10 +9,10 @@ from pathlib import Path
 
 import pytest
 
-import db
-from coordinator.dispatch import LocalDispatcher
+from robofarm import db
+from robofarm.coordinator.dispatch import LocalDispatcher
 from robofarm.runs import serve_runs
-from worker.task import TaskRequest, TaskResult
+from robofarm.worker.task import TaskRequest, TaskResult
 
 
 class _Owned:
@@ -63,7 +63,7 @@ def test_stop_ends_the_wait_for_new_runs_at_once(sqlite_url: str) -> None:
 
 
 def _queue(sessions: db.SessionFactory, seeds: Sequence[int]) -> list[int]:
-    from coordinator.config import build_config
+    from robofarm.coordinator.config import build_config
     from tests.conftest import TINY
 
     ids = []
@@ -80,7 +80,7 @@ def _queue(sessions: db.SessionFactory, seeds: Sequence[int]) -> list[int]:
 @pytest.mark.ray
 @pytest.mark.slow
 def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path: Path) -> None:
-    from coordinator.dispatch import RayDispatcher
+    from robofarm.coordinator.dispatch import RayDispatcher
 
     dumps = {}
     for mode in ("serial", "concurrent"):

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from hypothesis import strategies as st
 
-from robot import Brick, Core, Genome, Hinge, Module
-from robot.genome import ROTATIONS
+from robofarm.robot import Brick, Core, Genome, Hinge, Module
+from robofarm.robot.genome import ROTATIONS
 
 rotations = st.sampled_from(ROTATIONS)
 units = st.floats(min_value=0.0, max_value=1.0)

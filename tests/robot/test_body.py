@@ -3,8 +3,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import robot
-from robot import Body, Brick, Core, Genome, Hinge, UnbuiltModule
+from robofarm import robot
+from robofarm.robot import Body, Brick, Core, Genome, Hinge, UnbuiltModule
 from tests.robot.strategies import genomes
 
 MIRROR = np.diag([1, -1, 1])

@@ -2,9 +2,9 @@
 
 import pytest
 
-from robot.edits import insert_module, remove_module
-from robot.genome import Brick, Core, Genome, Hinge
-from robot.size import genome_size
+from robofarm.robot.edits import insert_module, remove_module
+from robofarm.robot.genome import Brick, Core, Genome, Hinge
+from robofarm.robot.size import genome_size
 
 A = Hinge(amplitude=0.1)
 B = Brick(rotation=90)

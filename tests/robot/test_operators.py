@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import robot
-from robot import Brick, Core, Genome, Hinge, MutationSettings, RandomGenomeSettings
+from robofarm import robot
+from robofarm.robot import Brick, Core, Genome, Hinge, MutationSettings, RandomGenomeSettings
 
 seeds = st.integers(min_value=0, max_value=2**32 - 1)
 

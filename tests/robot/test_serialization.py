@@ -5,8 +5,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import robot
-from robot import Brick, Core, Genome, GenomeError, Hinge
+from robofarm import robot
+from robofarm.robot import Brick, Core, Genome, GenomeError, Hinge
 from tests.robot.strategies import genomes
 
 EXAMPLE = """{"format": "robofarm.genome/1", "mirror_phase": "same",

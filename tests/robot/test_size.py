@@ -2,8 +2,8 @@
 
 import pytest
 
-from robot import size
-from robot.genome import Brick, Core, Genome, Hinge
+from robofarm.robot import size
+from robofarm.robot.genome import Brick, Core, Genome, Hinge
 
 
 def test_genome_size_counts_the_core_and_sides_twice() -> None:

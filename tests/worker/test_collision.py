@@ -16,11 +16,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robofarm.fidelity import sample_robots
-from robot import develop
-from worker import collision
-from worker.presets import FAST, FAST_V1, PAPER, PAPER_V1, PhysicsPreset
-from worker.simulation import Simulator, simulator_for
-from worker.terrain import TerrainSettings, make_terrain
+from robofarm.robot import develop
+from robofarm.worker import collision
+from robofarm.worker.presets import FAST, FAST_V1, PAPER, PAPER_V1, PhysicsPreset
+from robofarm.worker.simulation import Simulator, simulator_for
+from robofarm.worker.terrain import TerrainSettings, make_terrain
 
 
 @pytest.fixture(autouse=True)
@@ -147,8 +147,8 @@ def _child(env: dict[str, str]) -> dict[str, object]:
     """A fresh process: the filter's state is per process, the fallback must be too."""
     script = (
         "import json, warnings\n"
-        "from robot import random_genome, parameters\n"
-        "from worker import collision, evaluate_genome, FAST\n"
+        "from robofarm.robot import random_genome, parameters\n"
+        "from robofarm.worker import collision, evaluate_genome, FAST\n"
         "import numpy as np\n"
         "with warnings.catch_warnings(record=True) as caught:\n"
         "    warnings.simplefilter('always')\n"

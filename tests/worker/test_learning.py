@@ -24,8 +24,8 @@ from hypothesis import strategies as st
 from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
 
-from worker import learning
-from worker.learning import (
+from robofarm.worker import learning
+from robofarm.worker.learning import (
     LearningResult,
     LearningSettings,
     Posterior,
@@ -500,7 +500,7 @@ def test_different_seeds_give_different_samples() -> None:
 def test_same_seed_gives_identical_samples_in_another_process() -> None:
     code = (
         "import json\n"
-        "from worker.learning import LearningSettings, _benchmark_objective, learn\n"
+        "from robofarm.worker.learning import LearningSettings, _benchmark_objective, learn\n"
         "r = learn(_benchmark_objective, [0.1, 0.7, 0.4], seed=11,\n"
         "          settings=LearningSettings(budget=6, n_warmup=300, n_steps=300))\n"
         "print(json.dumps([[list(s.params), s.fitness] for s in r.samples]))\n"

@@ -6,13 +6,13 @@ import mujoco
 import numpy as np
 import pytest
 
-import robot
-from robot import Brick, Core, Genome, Hinge
-from worker import geometry as geo
-from worker.model import build_spec, compile_robot, mjcf
-from worker.presets import FAST_V1 as FAST
-from worker.presets import PAPER_V1 as PAPER
-from worker.terrain import TerrainSettings, make_terrain
+from robofarm import robot
+from robofarm.robot import Brick, Core, Genome, Hinge
+from robofarm.worker import geometry as geo
+from robofarm.worker.model import build_spec, compile_robot, mjcf
+from robofarm.worker.presets import FAST_V1 as FAST
+from robofarm.worker.presets import PAPER_V1 as PAPER
+from robofarm.worker.terrain import TerrainSettings, make_terrain
 
 HINGE_MASS = geo.HINGE_FRAME_MASS + geo.SERVO1_MASS + geo.SERVO2_MASS
 

@@ -8,16 +8,16 @@ import mujoco
 import numpy as np
 import pytest
 
-import robot
-from robot import Brick, Core, Genome, Hinge
-from worker import geometry as geo
-from worker.fitness import count_outliers, paper_score
-from worker.model import compile_robot, mjcf
-from worker.perlin import pnoise2
-from worker.presets import FAST, PAPER
-from worker.schedule import paper_schedule
-from worker.simulation import control_table, simulator_for
-from worker.terrain import paper_terrain
+from robofarm import robot
+from robofarm.robot import Brick, Core, Genome, Hinge
+from robofarm.worker import geometry as geo
+from robofarm.worker.fitness import count_outliers, paper_score
+from robofarm.worker.model import compile_robot, mjcf
+from robofarm.worker.perlin import pnoise2
+from robofarm.worker.presets import FAST, PAPER
+from robofarm.worker.schedule import paper_schedule
+from robofarm.worker.simulation import control_table, simulator_for
+from robofarm.worker.terrain import paper_terrain
 
 
 def _compiled(genome: Genome, preset=PAPER):  # type: ignore[no-untyped-def]

@@ -6,10 +6,10 @@ import sys
 import numpy as np
 import pytest
 
-import robot
-from robot import Brick, Core, Genome, Hinge
-from worker.presets import FAST, PAPER, PAPER_V1, PhysicsPreset, get_preset
-from worker.simulation import control_table, evaluate_genome, simulator_for
+from robofarm import robot
+from robofarm.robot import Brick, Core, Genome, Hinge
+from robofarm.worker.presets import FAST, PAPER, PAPER_V1, PhysicsPreset, get_preset
+from robofarm.worker.simulation import control_table, evaluate_genome, simulator_for
 
 SHORT = FAST.with_duration(2.0)
 
@@ -28,8 +28,8 @@ def test_same_robot_same_fitness_in_another_process() -> None:
     here = evaluate_genome(genome, SHORT).fitness
     code = (
         "import robot, sys\n"
-        "from worker.presets import FAST\n"
-        "from worker.simulation import evaluate_genome\n"
+        "from robofarm.worker.presets import FAST\n"
+        "from robofarm.worker.simulation import evaluate_genome\n"
         "g = robot.loads(sys.stdin.read())\n"
         "print(repr(evaluate_genome(g, FAST.with_duration(2.0)).fitness))"
     )

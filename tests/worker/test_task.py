@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import robot
-from worker.presets import FAST
-from worker.simulation import evaluate_genome
-from worker.task import TaskRequest, run_task
+from robofarm import robot
+from robofarm.worker.presets import FAST
+from robofarm.worker.simulation import evaluate_genome
+from robofarm.worker.task import TaskRequest, run_task
 
 SHORT = 2.0
 

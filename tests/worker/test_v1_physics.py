@@ -8,9 +8,9 @@ old run still reproduces its recorded fitness.
 
 from pathlib import Path
 
-import robot
-from worker.presets import FAST_V1, PAPER, PAPER_V1
-from worker.simulation import evaluate_genome
+from robofarm import robot
+from robofarm.worker.presets import FAST_V1, PAPER, PAPER_V1
+from robofarm.worker.simulation import evaluate_genome
 
 ROBOT = Path(__file__).with_name("data") / "v1_robot.json"
 
