@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -16,7 +18,25 @@ def _readme_commands() -> list[str]:
 def test_readme_opens_with_the_main_job_then_the_tests() -> None:
     main, tests = _readme_commands()
     assert "robofarm run" in main and "pip install" in main
-    assert "pytest" in tests and "ruff check" in tests and "mypy" in tests
+    assert tests == "tests/run"
+
+
+def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -> None:
+    """On a fresh machine the README's test command alone must suffice (issue 14)."""
+    script = ROOT / "tests" / "run"
+    assert os.access(script, os.X_OK)
+    subprocess.run(["bash", "-n", str(script)], check=True)  # it parses
+    steps = [
+        line.strip()
+        for line in script.read_text(encoding="utf-8").splitlines()
+        if line.strip() and not line.lstrip().startswith("#")
+    ]
+    text = "\n".join(steps)
+    for needed in ("pg_ctlcluster", "apt_install chromium", "apt_install docker-compose",
+                   "pip install -q -e '.[dev]'"):
+        assert needed in text, needed
+    # The checks come last, in this order, after every set-up step.
+    assert steps[-3:] == [".venv/bin/ruff check .", ".venv/bin/mypy", '.venv/bin/pytest "$@"']
 
 
 def test_ci_runs_the_readme_test_command_verbatim() -> None:

@@ -165,7 +165,7 @@ def browser(tmp_path_factory: pytest.TempPathFactory) -> Iterator[BrowserContext
     if not CHROMIUM.is_file():
         pytest.fail(
             f"{CHROMIUM} is missing: install Debian's Chromium with "
-            "`apt-get install -y chromium` (.ci/run does), or set ROBOFARM_CHROMIUM"
+            "`apt-get install -y chromium` (tests/run does), or set ROBOFARM_CHROMIUM"
         )
     try:
         from playwright.sync_api import sync_playwright
