@@ -56,7 +56,7 @@ _ACTIVE = FilterStatus(True, "active")
 
 
 def _source() -> bytes:
-    return (resources.files("worker") / "csrc" / SOURCE_NAME).read_bytes()
+    return (resources.files("robofarm.worker") / "csrc" / SOURCE_NAME).read_bytes()
 
 
 def _mujoco_paths() -> tuple[Path, Path]:
