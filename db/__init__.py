@@ -5,9 +5,38 @@ never writes SQL); the API and users' analysis read the same tables (see docs/sc
 
 Modules, one concept each: ``engine`` (URLs, engines, sessions), ``types`` (portable
 timestamps), ``models`` (the schema), ``migration`` (Alembic upgrades: ``migrate``),
-``rows`` (frozen snapshots in and out), ``queries`` (the reads and writes; the caller owns
-the transaction, see its docstring), ``retry`` (transient-error retries), ``errors``,
-``bench`` (write-path timing).
+``rows`` (frozen snapshots in and out), the queries by concern: ``runs`` (runs and their
+leases), ``robots`` (robots, their results and samples), ``generations`` (populations,
+statistics, diversity) and ``reads`` (what the API and analysis read), over the private
+``_checks`` (argument validation) and ``_sql`` (shared statement helpers); ``retry``
+(transient-error retries), ``errors``, ``bench`` (write-path timing). Every name is
+exported here, so callers write ``db.create_run(...)``; the modules of this package import
+each other, never the package itself.
+
+Transaction convention
+----------------------
+Every query function takes a ``Session`` and runs its statements in the session's current
+transaction; **the caller commits** (or rolls back on an exception). No query commits, so
+the caller decides what is atomic, e.g.::
+
+    with sessions() as session:          # sessions = db.session_factory(engine)
+        won = db.claim_run(session, run_id, owner, ttl_seconds=60)
+        session.commit()
+
+The functions whose correctness depends on atomicity are written so that one statement
+decides: ``claim_run`` and ``renew_lease`` are single conditional ``UPDATE``s (PostgreSQL
+re-checks the condition after waiting for a competing writer's row lock; SQLite serialises
+writers on the file lock), and ``record_result`` writes a robot's samples only if its own
+conditional ``UPDATE ... WHERE status = 'pending'`` matched. Commit right after such a call:
+until then the row (PostgreSQL) or the whole file (SQLite) stays locked for other writers.
+
+Because writes are idempotent (``add_robots``, ``record_result``, ``write_generation``),
+a transaction that failed in doubt (connection lost around the commit) can simply be run
+again, which is what ``db.with_retries`` is for.
+
+Query functions return frozen snapshots (``db.rows``), never ORM objects. Bad arguments
+raise ``ValueError`` naming the argument; a missing run, robot or generation raises
+``NotFoundError`` (a ``ValueError`` too).
 """
 
 from robofarm.db.bench import bench_writes
@@ -21,6 +50,13 @@ from robofarm.db.engine import (
     session_factory,
 )
 from robofarm.db.errors import NotFoundError, TransientError
+from robofarm.db.generations import (
+    generation_stats,
+    generations_missing_diversity,
+    population,
+    set_diversity,
+    write_generation,
+)
 from robofarm.db.migration import current_revision, head_revision, migrate
 from robofarm.db.models import (
     ROBOT_STATUSES,
@@ -33,37 +69,24 @@ from robofarm.db.models import (
     Run,
     Sample,
 )
-from robofarm.db.queries import (
-    add_robots,
+from robofarm.db.reads import (
     best_robots,
-    cancel_run,
-    claim_run,
-    claimable_runs,
-    create_run,
-    delete_run,
     dump_run,
-    generation_stats,
-    generations_missing_diversity,
-    get_robot,
-    get_run,
     list_robots,
-    list_runs,
-    pending_robots,
-    population,
-    record_result,
-    record_results,
-    release_lease,
-    renew_lease,
     robot_lineage,
     robot_samples,
-    robots_of_generation,
     run_progress,
-    set_diversity,
-    set_run_status,
     survived_generations,
-    write_generation,
 )
 from robofarm.db.retry import RETRIED_ERRORS, is_transient, with_retries
+from robofarm.db.robots import (
+    add_robots,
+    get_robot,
+    pending_robots,
+    record_result,
+    record_results,
+    robots_of_generation,
+)
 from robofarm.db.rows import (
     GenerationStats,
     GenerationStatsRow,
@@ -73,6 +96,18 @@ from robofarm.db.rows import (
     RobotSummary,
     RunRow,
     SampleRow,
+)
+from robofarm.db.runs import (
+    cancel_run,
+    claim_run,
+    claimable_runs,
+    create_run,
+    delete_run,
+    get_run,
+    list_runs,
+    release_lease,
+    renew_lease,
+    set_run_status,
 )
 
 __all__ = [

@@ -1,0 +1,263 @@
+"""Runs and their leases: create, read, claim, renew and release, set the status,
+cancel, delete. The caller owns the transaction (see ``robofarm.db``): commit right after
+``claim_run`` or ``renew_lease``, whose single conditional ``UPDATE`` keeps the run's row
+locked until then.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from datetime import datetime
+from typing import Any, Final
+
+from sqlalchemy import ColumnElement, delete, func, insert, or_, select, update
+from sqlalchemy.orm import Session
+
+from robofarm.db._checks import (
+    _int,
+    _json_object,
+    _now,
+    _optional_text,
+    _owner,
+    _run_status,
+    _ttl,
+)
+from robofarm.db._sql import AnyRow, _rowcount, _utc
+from robofarm.db.errors import NotFoundError
+from robofarm.db.models import TERMINAL_RUN_STATUSES, Run
+from robofarm.db.rows import RunRow
+from robofarm.db.types import utcnow
+
+__all__ = [
+    "cancel_run",
+    "claim_run",
+    "claimable_runs",
+    "create_run",
+    "delete_run",
+    "get_run",
+    "list_runs",
+    "release_lease",
+    "renew_lease",
+    "set_run_status",
+]
+
+_CLAIMABLE: Final = ("queued", "running")
+
+_RUN_COLUMNS: Final = (
+    Run.id,
+    Run.name,
+    Run.config,
+    Run.seed,
+    Run.status,
+    Run.created_at,
+    Run.started_at,
+    Run.finished_at,
+    Run.updated_at,
+    Run.generation,
+    Run.evaluations,
+    Run.lease_owner,
+    Run.lease_expires_at,
+    Run.error,
+)
+
+
+def _run_row(row: AnyRow) -> RunRow:
+    return RunRow(**row._mapping)
+
+
+def create_run(
+    session: Session, *, config: Mapping[str, Any], seed: int, name: str | None = None
+) -> int:
+    """Insert a ``queued`` run and return its id (assigned by the database)."""
+    values = {
+        "config": _json_object("config", config),
+        "seed": _int("seed", seed),
+        "name": _optional_text("name", name, max_length=200),
+        "status": "queued",
+        "generation": -1,
+        "evaluations": 0,
+    }
+    now = utcnow()
+    stmt = insert(Run).values(**values, created_at=now, updated_at=now).returning(Run.id)
+    return int(session.execute(stmt).scalar_one())
+
+
+def get_run(session: Session, run_id: int) -> RunRow | None:
+    row = session.execute(select(*_RUN_COLUMNS).where(Run.id == run_id)).one_or_none()
+    return None if row is None else _run_row(row)
+
+
+def list_runs(session: Session, *, status: str | None = None) -> list[RunRow]:
+    """All runs (or those with ``status``), oldest first."""
+    stmt = select(*_RUN_COLUMNS).order_by(Run.id)
+    if status is not None:
+        stmt = stmt.where(Run.status == _run_status(status))
+    return [_run_row(row) for row in session.execute(stmt)]
+
+
+def _lease_free(owner: str, now: datetime) -> ColumnElement[bool]:
+    return or_(
+        Run.lease_owner.is_(None),
+        Run.lease_owner == owner,
+        Run.lease_expires_at.is_(None),
+        Run.lease_expires_at <= _utc(now),
+    )
+
+
+def claimable_runs(session: Session, *, now: datetime | None = None) -> list[RunRow]:
+    """Runs a coordinator could claim now: queued or running with no live lease (a
+    coordinator died), oldest first."""
+    moment = _now(now)
+    stmt = (
+        select(*_RUN_COLUMNS)
+        .where(
+            Run.status.in_(_CLAIMABLE),
+            or_(
+                Run.lease_owner.is_(None),
+                Run.lease_expires_at.is_(None),
+                Run.lease_expires_at <= _utc(moment),
+            ),
+        )
+        .order_by(Run.id)
+    )
+    return [_run_row(row) for row in session.execute(stmt)]
+
+
+def claim_run(
+    session: Session,
+    run_id: int,
+    owner: str,
+    ttl_seconds: float,
+    now: datetime | None = None,
+) -> bool:
+    """Take (or re-take) the lease on a run; True iff this caller now holds it.
+
+    Succeeds iff the run exists, is queued or running, and its lease is free, expired, or
+    already ``owner``'s; then the run is ``running`` (``started_at`` set the first time) and
+    leased to ``owner`` until ``now + ttl_seconds``. One conditional UPDATE, so of two
+    coordinators racing for a run exactly one wins, on SQLite and PostgreSQL alike.
+    Commit promptly: the row stays locked until then.
+    """
+    who = _owner(owner)
+    ttl = _ttl(ttl_seconds)
+    moment = _now(now)
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id, Run.status.in_(_CLAIMABLE), _lease_free(who, moment))
+        .values(
+            status="running",
+            started_at=func.coalesce(Run.started_at, _utc(moment)),
+            lease_owner=who,
+            lease_expires_at=moment + ttl,
+            updated_at=moment,
+        )
+        .execution_options(synchronize_session=False)
+    )
+    return _rowcount(session.execute(stmt)) == 1
+
+
+def renew_lease(
+    session: Session,
+    run_id: int,
+    owner: str,
+    ttl_seconds: float,
+    now: datetime | None = None,
+) -> bool:
+    """Extend ``owner``'s lease to ``now + ttl_seconds``; False if it is not ``owner``'s any
+    more (taken over after expiring, released) or the run is no longer ``running`` (e.g.
+    cancelled through the API): either way the coordinator must stop. An expired lease
+    that nobody took over is renewed."""
+    who = _owner(owner)
+    ttl = _ttl(ttl_seconds)
+    moment = _now(now)
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id, Run.status == "running", Run.lease_owner == who)
+        .values(lease_expires_at=moment + ttl, updated_at=moment)
+        .execution_options(synchronize_session=False)
+    )
+    return _rowcount(session.execute(stmt)) == 1
+
+
+def release_lease(session: Session, run_id: int, owner: str) -> bool:
+    """Give up ``owner``'s lease (the status is left alone, so a still-running run can be
+    claimed at once by another coordinator). False if ``owner`` did not hold it."""
+    who = _owner(owner)
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id, Run.lease_owner == who)
+        .values(lease_owner=None, lease_expires_at=None, updated_at=utcnow())
+        .execution_options(synchronize_session=False)
+    )
+    return _rowcount(session.execute(stmt)) == 1
+
+
+def set_run_status(
+    session: Session,
+    run_id: int,
+    status: str,
+    *,
+    error: str | None = None,
+    now: datetime | None = None,
+) -> None:
+    """Set a run's status and error text (None clears it).
+
+    A terminal status (finished, failed, cancelled) sets ``finished_at`` and drops the
+    lease, so the run cannot be claimed again; a non-terminal one clears ``finished_at``
+    (re-queueing a failed run). Setting ``cancelled`` on a running run makes its
+    coordinator's next ``renew_lease`` return False.
+    """
+    value = _run_status(status)
+    moment = _now(now)
+    values: dict[str, Any] = {
+        "status": value,
+        "error": _optional_text("error", error),
+        "updated_at": moment,
+    }
+    if value in TERMINAL_RUN_STATUSES:
+        values.update(finished_at=moment, lease_owner=None, lease_expires_at=None)
+    else:
+        values["finished_at"] = None
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id)
+        .values(**values)
+        .execution_options(synchronize_session=False)
+    )
+    if _rowcount(session.execute(stmt)) != 1:
+        raise NotFoundError(f"run_id: no run {run_id}")
+
+
+def cancel_run(session: Session, run_id: int, *, now: datetime | None = None) -> str | None:
+    """Cancel a run unless it has ended; returns None, or the terminal status it already had.
+
+    One conditional UPDATE, so a coordinator finishing the run at the same moment is never
+    overwritten, on SQLite as on PostgreSQL. Its coordinator's next ``renew_lease`` fails
+    and it cancels its tasks. Raises NotFoundError for no run.
+    """
+    moment = _now(now)
+    stmt = (
+        update(Run)
+        .where(Run.id == run_id, Run.status.not_in(TERMINAL_RUN_STATUSES))
+        .values(
+            status="cancelled",
+            updated_at=moment,
+            finished_at=moment,
+            lease_owner=None,
+            lease_expires_at=None,
+        )
+        .execution_options(synchronize_session=False)
+    )
+    if _rowcount(session.execute(stmt)) == 1:
+        return None
+    status = session.execute(select(Run.status).where(Run.id == run_id)).scalar_one_or_none()
+    if status is None:
+        raise NotFoundError(f"run_id: no run {run_id}")
+    return str(status)
+
+
+def delete_run(session: Session, run_id: int) -> bool:
+    """Delete a run and (by ``ON DELETE CASCADE``) all its robots, samples, population and
+    statistics. False if there was no such run."""
+    stmt = delete(Run).where(Run.id == run_id).execution_options(synchronize_session=False)
+    return _rowcount(session.execute(stmt)) == 1
