@@ -72,6 +72,9 @@ def test_a_fresh_venv_imports_robofarm_db_and_not_db(wheel: Path, tmp_path: Path
     Path(site, "deps.pth").write_text(sysconfig.get_path("purelib") + "\n")
     probe = (
         "import importlib.util as u, robofarm.db, robofarm.worker.task, robofarm.api.app\n"
+        "from robofarm.api.routes.page import _read\n"
+        "from robofarm.worker.collision import _source\n"
+        "assert 'robofarm' in _read('dashboard.html') and _source()\n"  # data read from the wheel
         "print(robofarm.db.__file__)\n"
         "print([n for n in " + repr(SUBPACKAGES) + " if u.find_spec(n) is not None])\n"
     )

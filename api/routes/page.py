@@ -43,7 +43,7 @@ _HEADERS = {
 
 def _read(name: str) -> str:
     """Read per request (they are small), so an edited file shows on the next reload."""
-    return (resources.files("api") / "static" / name).read_text(encoding="utf-8")
+    return (resources.files("robofarm.api") / "static" / name).read_text(encoding="utf-8")
 
 
 @router.get("/")
