@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import socket
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from robofarm import robot
 from robofarm.worker.learnable import learn_built
@@ -51,8 +51,9 @@ class TaskResult:
 def unsimulated_result(
     request: TaskRequest, *, wall_seconds: float = 0.0, error: str | None = None
 ) -> TaskResult:
-    """Fitness 0 without a simulation, the budget still counted: a robot without hinges,
-    or (with ``error``) one that could not be evaluated, flagged as failed."""
+    """Fitness 0 without a simulation or samples, the budget still counted: the base of
+    ``hingeless_result``, or (with ``error``) a robot that could not be evaluated, flagged
+    as failed (its genome may not even parse, so it has no parameters to record)."""
     return TaskResult(
         robot_id=request.robot_id,
         fitness=0.0,
@@ -66,6 +67,25 @@ def unsimulated_result(
         node=socket.gethostname(),
         failed=error is not None,
         error=error,
+    )
+
+
+def hingeless_result(
+    request: TaskRequest, params: tuple[float, ...], *, wall_seconds: float = 0.0
+) -> TaskResult:
+    """A robot without a built hinge: nothing can move, so it is not simulated, and its
+    fitness is 0. The paper charges it the whole learning budget all the same (its budget
+    counts every offspring alike), so the result holds that many samples, each the
+    genome's own ``params`` (nothing is learned) at fitness 0: the database's samples then
+    count exactly the evaluations charged, and the best sample's params are the learned
+    ones, as for any robot. ``params`` is empty for a genome without hinges; a genome
+    whose hinges were all left unbuilt keeps its full vector."""
+    budget = request.learning_budget
+    return replace(
+        unsimulated_result(request, wall_seconds=wall_seconds),
+        learned_params=params,
+        samples=((params, 0.0),) * budget,
+        sample_zeroed_by=(None,) * budget,
     )
 
 
@@ -85,8 +105,7 @@ def run_task(request: TaskRequest) -> TaskResult:
         return failed_result(request, str(error), time.perf_counter() - started)
     x0 = robot.parameters(genome)
     if body.hinge_count == 0:
-        # No hinge built: nothing can move, so no simulation; the evaluations still count.
-        return unsimulated_result(request, wall_seconds=time.perf_counter() - started)
+        return hingeless_result(request, x0, wall_seconds=time.perf_counter() - started)
     sim = simulator_for(body, preset)
     unstable = 0
     zeroed: list[str | None] = []

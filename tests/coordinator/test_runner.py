@@ -98,6 +98,30 @@ def test_a_run_persists_every_robot_sample_population_and_statistic(database_url
             assert r["fitness"] == max(per_robot[r["robot_id"]])
 
 
+def test_every_robot_has_one_sample_per_evaluation_even_without_hinges(sqlite_url: str) -> None:
+    """docs/schema.md: samples hold every evaluation a robot is charged. Genomes of one or
+    two modules: generation 0 is bare cores, and offspring gain a brick or a hinge."""
+    sessions = _sessions(sqlite_url)
+    settings = {"seed": 3, "min_initial_size": 1, "max_size": 2, "generations": 3}
+    run_id = _new_run(sessions, **settings)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(run_id)
+    dump = _dump(sessions, run_id)
+    counts: dict[int, int] = {}
+    for sample in dump["samples"]:
+        counts[sample["robot_id"]] = counts.get(sample["robot_id"], 0) + 1
+    hingeless = [r for r in dump["robots"] if not robot.parameters(robot.loads(r["genome"]))]
+    assert hingeless and len(hingeless) < len(dump["robots"])  # both kinds in the run
+    for r in dump["robots"]:
+        assert r["status"] == "done"
+        assert counts.get(r["robot_id"], 0) == r["evaluations"] == 2, r["robot_id"]
+    with sessions() as session:
+        run = db.get_run(session, run_id)
+    assert run is not None and run.evaluations == len(dump["samples"])
+    again = _new_run(sessions, **settings)
+    Coordinator(sessions=sessions, dispatcher=ShuffledDispatcher(2)).run(again)
+    assert _dump(sessions, again) == dump
+
+
 def test_same_seed_same_database_whatever_the_result_order(sqlite_url: str) -> None:
     sessions = _sessions(sqlite_url)
     first = _new_run(sessions, seed=11)

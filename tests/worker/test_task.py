@@ -84,3 +84,30 @@ def test_only_the_built_hinges_pairs_are_learned() -> None:
     assert result.learned_params[4:] == (0.3, 0.7)
     assert len({params[:4] for params, _ in result.samples}) == 4
     assert len(result.sample_zeroed_by) == 4
+
+
+def test_a_robot_without_hinges_gets_one_sample_per_evaluation_it_is_charged() -> None:
+    """Not simulated (nothing moves), charged the whole budget as in the paper: one sample
+    per evaluation, fitness 0, so the database's samples count what its budget counts."""
+    bricks = robot.Core(front=robot.Brick(left=robot.Brick()), back=robot.Brick())
+    genome = robot.Genome(core=bricks)
+    assert robot.develop(genome).hinge_count == 0 and robot.parameters(genome) == ()
+    result = run_task(_request(genome, budget=3))
+    assert not result.failed and result.fitness == 0.0 and result.evaluations == 3
+    assert result.samples == (((), 0.0),) * 3 and result.learned_params == ()
+    assert result.sample_zeroed_by == (None,) * 3 and result.simulation_seconds == 0.0
+
+
+def test_a_robot_whose_hinges_were_all_left_unbuilt_keeps_its_genome_parameters() -> None:
+    # core.sides.right's hinge (and its mirror copy) would fill core.front's side cells
+    genome = robot.Genome(
+        core=robot.Core(
+            front=robot.Brick(left=robot.Brick(), right=robot.Brick()),
+            sides=robot.Brick(right=robot.Hinge(amplitude=0.3, phase=0.7)),
+        )
+    )
+    assert robot.develop(genome).hinge_count == 0
+    result = run_task(_request(genome, budget=2))
+    assert result.evaluations == 2 and result.samples == (((0.3, 0.7), 0.0),) * 2
+    # the learned controller replays on the genome, like any robot's
+    assert robot.with_parameters(genome, result.learned_params) == genome
