@@ -13,8 +13,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import pairwise
 
 import mujoco
 import numpy as np
@@ -85,6 +86,40 @@ def control_table(robot: RobotModel, params: FloatArray, preset: PhysicsPreset) 
     return table
 
 
+class FrameHook:
+    """Calls ``on_frame(k, data)`` when the trial reaches ``steps[k]``, for drawing it.
+
+    The simulator steps in blocks between control events; a hook splits a block where a
+    frame falls, which changes nothing in the trajectory (``mj_step(m, d, n)`` is n single
+    steps), so a recorded trial is the evaluated one bit for bit. ``data`` is the
+    simulator's own: a hook reads it and must never write to it. Used once: it keeps its
+    place in ``steps``.
+    """
+
+    def __init__(
+        self, *, steps: Sequence[int], on_frame: Callable[[int, mujoco.MjData], None]
+    ) -> None:
+        values = tuple(int(s) for s in steps)
+        if any(s < 0 for s in values) or any(b <= a for a, b in pairwise(values)):
+            raise ValueError("steps: must be distinct step indices >= 0 in increasing order")
+        self.steps = values
+        self.on_frame = on_frame
+        self._next = 0
+
+    def advance(self, model: mujoco.MjModel, data: mujoco.MjData, done: int, target: int) -> None:
+        """Step from step ``done`` to ``target``, stopping at each frame on the way."""
+        steps, at = self.steps, done
+        while self._next < len(steps) and steps[self._next] <= target:
+            frame = steps[self._next]
+            if frame > at:
+                mujoco.mj_step(model, data, frame - at)
+                at = frame
+            self.on_frame(self._next, data)
+            self._next += 1
+        if target > at:
+            mujoco.mj_step(model, data, target - at)
+
+
 class Simulator:
     """Evaluates one compiled robot many times (the learner's 30 samples reuse its data)."""
 
@@ -102,10 +137,15 @@ class Simulator:
         return 2 * (int(self.robot.hinge_param.max()) + 1) if self.robot.model.nu else 0
 
     def evaluate(
-        self, params: Sequence[float] | FloatArray, *, start_offset: float = 0.0
+        self,
+        params: Sequence[float] | FloatArray,
+        *,
+        start_offset: float = 0.0,
+        frames: FrameHook | None = None,
     ) -> Evaluation:
-        """Forward displacement (m) of the core along +x; ``start_offset`` shifts the start."""
-        return self._run(params, start_offset, None)
+        """Forward displacement (m) of the core along +x; ``start_offset`` shifts the start;
+        ``frames`` watches the trial (``robofarm.worker.render``) without changing it."""
+        return self._run(params, start_offset, None, frames)
 
     def step_controls(self, params: Sequence[float] | FloatArray) -> FloatArray:
         """The ctrl of every step as the evaluation sets it (0 before the first call), for
@@ -121,7 +161,7 @@ class Simulator:
         """qpos, qvel and the contact count after every block of steps between events, for
         tests that compare whole trajectories."""
         states: list[FloatArray] = []
-        self._run(params, 0.0, states)
+        self._run(params, 0.0, states, None)
         return np.array(states)
 
     def _run(
@@ -129,6 +169,7 @@ class Simulator:
         params: Sequence[float] | FloatArray,
         start_offset: float,
         states: list[FloatArray] | None,
+        frames: FrameHook | None,
     ) -> Evaluation:
         started = time.perf_counter()
         values = np.asarray(params, dtype=np.float64)
@@ -147,6 +188,8 @@ class Simulator:
         paper = self.robot.model_kind != "v1"
         if paper:
             mujoco.mj_forward(model, data)  # as the paper's loop does before its first sample
+        if frames is not None:
+            frames.advance(model, data, 0, 0)  # the start (v1: positions not computed yet)
         qpos = data.qpos
         # The paper reads the core's position from xpos, which mj_step leaves at the
         # kinematics it computed before integrating: the samples lag qpos by a step, as
@@ -159,7 +202,10 @@ class Simulator:
         done = 0
         for n, (step, call, sample) in enumerate(self._events):
             if step > done:
-                mujoco.mj_step(model, data, step - done)
+                if frames is None:
+                    mujoco.mj_step(model, data, step - done)
+                else:
+                    frames.advance(model, data, done, step)
                 done = step
                 if states is not None:
                     states.append(np.concatenate([data.qpos, data.qvel, [data.ncon]]))
@@ -172,7 +218,10 @@ class Simulator:
             if sample:
                 track.append((float(where[0]), float(where[1])))
         if not unstable and self.schedule.steps > done:
-            mujoco.mj_step(model, data, self.schedule.steps - done)
+            if frames is None:
+                mujoco.mj_step(model, data, self.schedule.steps - done)
+            else:
+                frames.advance(model, data, done, self.schedule.steps)
             if states is not None:
                 states.append(np.concatenate([data.qpos, data.qvel, [data.ncon]]))
         if not unstable and not _healthy(data):
