@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import functools
 import itertools
-import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeAlias
@@ -47,7 +46,6 @@ IntArray: TypeAlias = npt.NDArray[np.int64]
 
 __all__ = [
     "LabelledTree",
-    "bench_diversity",
     "mean_pairwise_distance",
     "pairwise_distance_matrix",
     "random_tree",
@@ -610,7 +608,7 @@ def mean_pairwise_distance(trees: Sequence[LabelledTree]) -> float:
     return weighted / (total * (total - 1) // 2)
 
 
-# ------------------------------------------------------------------------------- bench
+# ------------------------------------------------------------------------ random trees
 
 _CAPACITY = {"core": 4, "brick": 5, "hinge": 1}
 
@@ -637,46 +635,3 @@ def random_tree(rng: np.random.Generator, nodes: int) -> LabelledTree:
     for i in range(len(labels) - 1, -1, -1):  # children always have larger indices
         built[i] = (labels[i], tuple(built[c] for c in children[i]))
     return built[0]
-
-
-def bench_diversity(population: int = 200, nodes: int = 20, seed: int = 0) -> dict[str, float]:
-    """Time the exact fast path against zss on the same random distinct population.
-
-    zss is timed on at most 500 random pairs and extrapolated, so the benchmark stays short;
-    those pairs are also checked for exact agreement, so a fast-but-wrong result cannot
-    produce a flattering number."""
-    rng = np.random.default_rng(seed)
-    low = max(1, (3 * nodes) // 4)
-    trees: dict[LabelledTree, None] = {}
-    attempts = 0
-    while len(trees) < population and attempts < 100 * population:
-        trees[random_tree(rng, int(rng.integers(low, nodes + 1)))] = None
-        attempts += 1
-    pop = list(trees)
-    pairs = len(pop) * (len(pop) - 1) // 2
-
-    start = time.perf_counter()
-    mean = mean_pairwise_distance(pop)
-    seconds_fast = time.perf_counter() - start
-
-    matrix = pairwise_distance_matrix(pop)
-    sample = min(500, pairs)
-    zss_trees = [to_zss(t) for t in pop]
-    chosen: list[tuple[int, int]] = []
-    while len(chosen) < sample:
-        i, j = (int(v) for v in rng.integers(len(pop), size=2))
-        if i != j:
-            chosen.append((i, j))
-    start = time.perf_counter()
-    reference = [zss.simple_distance(zss_trees[i], zss_trees[j]) for i, j in chosen]
-    seconds_zss = time.perf_counter() - start
-    for (i, j), ref in zip(chosen, reference, strict=True):
-        if matrix[i, j] != ref:
-            raise RuntimeError(f"fast distance {matrix[i, j]} != zss {ref} for pair {i},{j}")
-    return {
-        "population": float(len(pop)),
-        "pairs": float(pairs),
-        "seconds_fast": seconds_fast,
-        "seconds_zss_sample_extrapolated": seconds_zss / max(sample, 1) * pairs,
-        "mean_distance": mean,
-    }

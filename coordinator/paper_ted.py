@@ -24,7 +24,6 @@ alignments run side by side along one numpy axis.
 
 from __future__ import annotations
 
-import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -37,12 +36,10 @@ from robofarm.coordinator.diversity import (
     LabelledTree,
     _Canon,
     _check_tree,
-    mean_pairwise_distance,
 )
 
 __all__ = [
     "PAPER_SLOT_ORDER",
-    "bench_paper_diversity",
     "diversity_paper",
     "mean_paper_distance",
     "paper_distance_matrix",
@@ -307,22 +304,3 @@ def diversity_paper(genomes: Sequence[robot.Genome]) -> float:
     """A population's diversity as the paper's figures report it: the mean pairwise
     top-down distance of the genome trees in the paper's child order."""
     return mean_paper_distance([paper_tree(g) for g in genomes])
-
-
-def bench_paper_diversity(population: int = 200, seed: int = 0) -> dict[str, float]:
-    """Time the paper distance on ``population`` random genomes (seeds ``seed + 1`` on), the
-    trees it meets in a run's first generation, and give zss's mean on the same genomes
-    beside it, as the runner stores both."""
-    genomes = [robot.random_genome(np.random.default_rng(seed + 1 + i)) for i in range(population)]
-    start = time.perf_counter()
-    mean = diversity_paper(genomes)
-    seconds = time.perf_counter() - start
-    zss_mean = mean_pairwise_distance([robot.labelled_tree(g) for g in genomes])
-    return {
-        "population": float(population),
-        "pairs": float(population * (population - 1) // 2),
-        "seconds_paper": seconds,
-        "mean_paper_distance": mean,
-        "mean_zss_distance": zss_mean,
-        "paper_over_zss": mean / zss_mean if zss_mean else float("nan"),
-    }

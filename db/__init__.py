@@ -9,9 +9,9 @@ timestamps), ``models`` (the schema), ``migration`` (Alembic upgrades: ``migrate
 leases), ``robots`` (robots, their results and samples), ``generations`` (populations,
 statistics, diversity) and ``reads`` (what the API and analysis read), over the private
 ``_checks`` (argument validation) and ``_sql`` (shared statement helpers); ``retry``
-(transient-error retries), ``errors``, ``bench`` (write-path timing). Every name is
-exported here, so callers write ``db.create_run(...)``; the modules of this package import
-each other, never the package itself.
+(transient-error retries), ``errors``; the write paths' timing is ``robofarm.bench.db``.
+Every name is exported here, so callers write ``db.create_run(...)``; the modules of this
+package import each other, never the package itself.
 
 Transaction convention
 ----------------------
@@ -39,7 +39,6 @@ raise ``ValueError`` naming the argument; a missing run, robot or generation rai
 ``NotFoundError`` (a ``ValueError`` too).
 """
 
-from robofarm.db.bench import bench_writes
 from robofarm.db.engine import (
     DEFAULT_DATABASE_URL,
     ENV_DATABASE_URL,
@@ -135,7 +134,6 @@ __all__ = [
     "SessionFactory",
     "TransientError",
     "add_robots",
-    "bench_writes",
     "best_robots",
     "cancel_run",
     "claim_run",

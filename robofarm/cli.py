@@ -166,50 +166,11 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _bench_farm(*, quick: bool, seed: int) -> dict[str, object]:
-    from robofarm.coordinator.farmbench import bench_farm
-
-    return bench_farm(quick=quick, seed=seed)
-
-
-def _bench_reference(which: str, args: argparse.Namespace) -> dict[str, object]:
-    """The ``paper`` model or its scores against the paper's code (``--reference``)."""
-    from pathlib import Path
-
-    reference = Path(args.reference)
-    tool = reference / ("paper-model" if which == "model" else "paper-eval")
-    if not tool.exists():
-        raise UsageError(f"--reference: {reference} has no {tool.name} (the paper reference)")
-    if len(args.genomes) < 3:
-        raise UsageError(f"--genomes: {which} needs at least 3 genome files")
-    for path in args.genomes:
-        read_genome(path)  # a bad genome is exit 2 before minutes of simulation
-    genomes = [Path(p) for p in args.genomes]
-    if which == "model":
-        from robofarm.modelcheck import bench_reference_model
-
-        return bench_reference_model(genomes, reference=reference)
-    from robofarm.paperfidelity import compare
-
-    return compare(genomes, reference=reference, duration=args.duration, replay=args.replay)
-
-
 def cmd_bench(args: argparse.Namespace) -> int:
-    from robofarm import benchmarks
+    """Run the benchmark ``args.which`` names in ``robofarm.bench.BENCHMARKS``; print JSON."""
+    from robofarm.bench import BENCHMARKS
 
-    runners: dict[str, Callable[[], dict[str, object]]] = {
-        "sim": lambda: benchmarks.bench_sim(repeats=args.repeats),
-        "fidelity": lambda: benchmarks.bench_fidelity(
-            robots=args.robots, seed=args.seed, realisations=args.realisations
-        ),
-        "learn": lambda: benchmarks.bench_learn(seed=args.seed),
-        "diversity": lambda: benchmarks.bench_diversity(seed=args.seed),
-        "coordinator": lambda: benchmarks.bench_coordinator(quick=args.quick, seed=args.seed),
-        "farm": lambda: _bench_farm(quick=args.quick, seed=args.seed),
-        "model": lambda: _bench_reference("model", args),
-        "paper": lambda: _bench_reference("paper", args),
-    }
-    report = runners[args.which]()
+    report = BENCHMARKS[args.which].run(args)
     if args.json:
         print(json.dumps(report))
     else:
@@ -570,11 +531,16 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db(node)
     node.set_defaults(func=cmd_node)
 
-    bench = sub.add_parser("bench", help="benchmarks (print JSON)")
-    bench.add_argument(
-        "which",
-        choices=["sim", "fidelity", "learn", "diversity", "coordinator", "farm", "model", "paper"],
+    from robofarm.bench import BENCHMARKS
+
+    bench = sub.add_parser(
+        "bench",
+        help="benchmarks (print JSON)",
+        description="benchmarks; each prints its report as JSON:\n\n"
+        + "\n".join(f"  {b.name:<16} {b.help}" for b in BENCHMARKS.values()),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    bench.add_argument("which", choices=list(BENCHMARKS), help="the benchmark (listed above)")
     bench.add_argument(
         "--genomes",
         nargs="+",
@@ -588,7 +554,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="model, paper: the paper reference harness (its paper-model and paper-eval)",
     )
     bench.add_argument(
-        "--duration", type=_positive_float, help="paper: simulated seconds (default 30)"
+        "--duration",
+        type=_positive_float,
+        help="paper, learn-reference: simulated seconds (default 30)",
     )
     bench.add_argument(
         "--replay",
@@ -597,7 +565,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     bench.add_argument("--json", action="store_true", help="one line of JSON")
     bench.add_argument("--repeats", type=_positive_int, default=5)
-    bench.add_argument("--robots", type=_positive_int, default=100)
+    bench.add_argument(
+        "--robots",
+        type=_positive_int,
+        help="fidelity: random robots (default 100); learn-reference: robots (default 20)",
+    )
     bench.add_argument("--seed", type=_seed, default=0)
     bench.add_argument(
         "--realisations",
@@ -609,6 +581,38 @@ def build_parser() -> argparse.ArgumentParser:
         "--quick",
         action="store_true",
         help="coordinator: time the worker on 5 samples, scaled; farm: a tiny run",
+    )
+    bench.add_argument(
+        "--reference-python",
+        help="learn-reference: the reference venv's Python, with bayes_opt 1.4.3 (default: "
+        "the one /work/shared/reference/setup builds)",
+    )
+    bench.add_argument(
+        "--first-robot",
+        type=_seed,
+        default=1,
+        help="learn-reference: the robots are `genome random --seed N` from N = this on",
+    )
+    bench.add_argument(
+        "--bo-seeds",
+        type=_positive_int,
+        default=3,
+        help="learn-reference: learning seeds per robot on each side (at least 2; default 3)",
+    )
+    bench.add_argument(
+        "--preset", choices=presets, help="learn-reference: the physics (default fast)"
+    )
+    bench.add_argument(
+        "--budget",
+        type=_positive_int,
+        default=30,
+        help="learn-reference: samples per learning run (at least 2; default 30)",
+    )
+    bench.add_argument(
+        "--workers",
+        type=_positive_int,
+        default=1,
+        help="learn-reference: processes, each with its own bayes_opt process (default 1)",
     )
     bench.set_defaults(func=cmd_bench)
     return parser

@@ -60,7 +60,7 @@ Where this differs from the paper's code, deliberately
 * The reported best is the *earliest* sample of the highest fitness (step 3. follows
   the paper and centres on the latest of equal ones).
 
-Cost (``python -m worker.learning``: optimizer milliseconds per sample over 30 samples,
+Cost (``python -m robofarm.bench.learn``: optimizer milliseconds per sample over 30 samples,
 best of 3 runs, synthetic objective, one process on the shared 2-core machine at a load
 average of 3.7, so on a quiet core expect less)::
 
@@ -110,7 +110,6 @@ __all__ = [
     "Posterior",
     "Sample",
     "UpperConfidenceBound",
-    "bench_optimizer",
     "fit_posterior",
     "learn",
     "maximise_acquisition",
@@ -599,42 +598,3 @@ def learn(
         simulation_seconds=simulation_seconds,
         optimizer_seconds=optimizer_seconds,
     )
-
-
-def _benchmark_objective(x: np.ndarray) -> float:
-    """Smooth, multimodal, non-negative and essentially free to evaluate."""
-    return float(np.mean(1.0 + np.sin(3.0 * np.pi * x) * np.cos(2.0 * np.pi * x**2)))
-
-
-def bench_optimizer(
-    dims: int = 20,
-    budget: int = 30,
-    seed: int = 0,
-    *,
-    settings: LearningSettings | None = None,
-) -> dict[str, float]:
-    """Optimiser overhead of one learning run, isolated from any simulation cost.
-
-    The objective is negligible, so ``optimizer_seconds`` is what ``learn`` adds on top
-    of the physics; compare ``optimizer_seconds_per_sample`` with the simulation's cost.
-    Per sample means per evaluation, x0 included, as the simulation is counted.
-    """
-    dims = _require_int("dims", dims, 1)
-    chosen = LearningSettings(budget=budget) if settings is None else settings
-    x0 = np.random.default_rng(seed).random(dims)
-    result = learn(_benchmark_objective, x0, settings=chosen, seed=seed)
-    return {
-        "dims": float(dims),
-        "budget": float(chosen.budget),
-        "optimizer_seconds": result.optimizer_seconds,
-        "optimizer_seconds_per_sample": result.optimizer_seconds / chosen.budget,
-    }
-
-
-if __name__ == "__main__":
-    for parameters in (2, 6, 12, 20):
-        per_sample = min(
-            bench_optimizer(dims=parameters, seed=repeat)["optimizer_seconds_per_sample"]
-            for repeat in range(3)
-        )
-        print(f"parameters={parameters:>3}  {per_sample * 1e3:6.2f} ms/sample")

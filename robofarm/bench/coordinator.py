@@ -1,4 +1,5 @@
-"""How much of a generation's wall time is the coordinator's own work (goal: <= 1 %).
+"""``robofarm bench coordinator``: how much of a generation's wall time is the coordinator's
+own work (goal: <= 1 %).
 
 A generation on a farm is the workers' time plus whatever the coordinator does itself:
 selection and mutation (``ask``/``tell``), writing 200 pending robots, recording 200 results
@@ -46,6 +47,7 @@ from sqlalchemy.exc import OperationalError
 from sqlalchemy.orm import Session, sessionmaker
 
 from robofarm import db, robot
+from robofarm.bench.common import bench_robot
 from robofarm.coordinator.config import RunConfig, build_config
 from robofarm.coordinator.runner import Coordinator
 from robofarm.worker.task import TaskRequest, TaskResult, run_task, unsimulated_result
@@ -209,8 +211,6 @@ def measure_worker(
     optimizer (a few % of the time) grows faster, so the estimate is a little low, which
     makes the coordinator's share look a little worse, not better.
     """
-    from robofarm.benchmarks import bench_robot
-
     genome = bench_robot(seed=seed)
     request = TaskRequest(
         robot_id=0,

@@ -1,5 +1,5 @@
-"""How long the coordinator's per-generation writes take, to check they stay a small
-fraction (goal: <= 1 %) of a generation's wall time.
+"""How long the coordinator's per-generation writes take (the write paths of ``robofarm.db``),
+to check they stay a small fraction (goal: <= 1 %) of a generation's wall time.
 
 ``bench_writes`` mimics one generation of the paper's setup on a real database: add 200
 pending robots, record 200 results of 30 samples each (one transaction per result, as the

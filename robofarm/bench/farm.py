@@ -1,4 +1,6 @@
-"""How well a farm's CPUs are used: throughput at 1 and 2 worker CPUs, and the barrier.
+"""``robofarm bench farm``: how well a farm's CPUs are used, at 1 and 2 worker CPUs.
+
+Throughput at each count, and the idle time the generation barrier costs.
 
 A real run (the real ``Coordinator``, a real SQLite database, real MuJoCo tasks on an
 embedded Ray of ``W`` CPUs) is driven once per worker count with the same seed, so every

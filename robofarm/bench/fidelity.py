@@ -1,4 +1,4 @@
-"""How well a cheap physics preset ranks robots the way ``paper`` does.
+"""``robofarm bench fidelity``: how well a cheap preset ranks robots the way ``paper`` does.
 
 A 30-s trial is chaotic, so ``paper`` is compared with itself under a 1 mm shift of the start;
 that correlation is the floor a cheaper preset must reach. Robots are random genomes and

@@ -1,4 +1,5 @@
-"""robofarm's learner against bayes_opt 1.4.3 as the paper configures it, same simulator.
+"""``robofarm bench learn-reference``: robofarm's learner against bayes_opt 1.4.3 as the paper
+configures it, on the same simulator.
 
 Issue 10 asks that the mean learning gain of 30 samples (best of 30 minus the first
 sample, the robot's own parameters) be within 10 % of the paper's optimiser.  Both sides
@@ -12,7 +13,8 @@ BO is noisy, so every robot learns from several seeds on each side; the comparis
 paired by robot (the robots differ far more than the seeds): the gain ratio's interval
 resamples robots, and the per-robot difference gets a t interval.
 
-    python -m robofarm.learnref --reference-python /root/.cache/robofarm-paper-reference/bin/python
+    robofarm bench learn-reference \
+        --reference-python /root/.cache/robofarm-paper-reference/bin/python
 
 Measured (``--robots 20 --bo-seeds 16 --duration 10 --workers 2``, ``fast`` physics of
 commit 4af235b, 10-s trials; 320 runs a side, 84 min on the shared 2-core machine): mean
@@ -25,7 +27,6 @@ spread between robots, so fewer seeds do not settle a 10 % question.
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import math
@@ -49,7 +50,14 @@ from robofarm.worker.learning import LearningSettings, learn
 from robofarm.worker.presets import get_preset
 from robofarm.worker.simulation import Simulator, simulator_for
 
-__all__ = ["JobResult", "ReferenceServer", "Run", "compare", "main", "reference_learn"]
+__all__ = [
+    "DEFAULT_REFERENCE_PYTHON",
+    "JobResult",
+    "ReferenceServer",
+    "Run",
+    "compare",
+    "reference_learn",
+]
 
 DEFAULT_REFERENCE_PYTHON = "/root/.cache/robofarm-paper-reference/bin/python"
 SERVER = Path(__file__).with_name("learnref_server.py")
@@ -354,40 +362,3 @@ def compare(
             for i, s in enumerate(learned)
         ],
     }
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(
-        prog="python -m robofarm.learnref",
-        description="mean learning gain of robofarm against bayes_opt 1.4.3 (the paper's)",
-    )
-    parser.add_argument("--reference-python", default=DEFAULT_REFERENCE_PYTHON)
-    parser.add_argument("--robots", type=int, default=20)
-    parser.add_argument("--first-robot", type=int, default=1)
-    parser.add_argument("--bo-seeds", type=int, default=3)
-    parser.add_argument("--preset", default="fast")
-    parser.add_argument("--duration", type=float, default=30.0)
-    parser.add_argument("--budget", type=int, default=30)
-    parser.add_argument("--workers", type=int, default=1)
-    parser.add_argument("--json", action="store_true", help="one line of JSON")
-    args = parser.parse_args(argv)
-    try:
-        report = compare(
-            reference_python=args.reference_python,
-            robots=args.robots,
-            first_robot=args.first_robot,
-            bo_seeds=args.bo_seeds,
-            preset=args.preset,
-            duration=args.duration,
-            budget=args.budget,
-            workers=args.workers,
-        )
-    except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    print(json.dumps(report) if args.json else json.dumps(report, indent=2))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

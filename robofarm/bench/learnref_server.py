@@ -1,9 +1,10 @@
 """bayes_opt 1.4.3 set up as the paper's learner, answering over a JSON-lines pipe.
 
-``robofarm.learnref`` starts this file with the reference venv's Python (the one
-``/work/shared/reference/setup`` builds: bayes_opt 1.4.3, scikit-learn 1.5.2), so it
-imports nothing of robofarm.  robofarm simulates every sample itself and only asks this
-process where to sample next, so a comparison differs in the optimiser alone.
+``robofarm.bench.learnref`` starts this file by its path with the reference venv's Python
+(the one ``/work/shared/reference/setup`` builds: bayes_opt 1.4.3, scikit-learn 1.5.2),
+so it imports nothing of robofarm, not even the ``robofarm.bench`` package it sits in.
+robofarm simulates every sample itself and only asks this process where to sample next,
+so a comparison differs in the optimiser alone.
 
 The configuration is the paper's (``evolve_and_learn/main.py:196-245``, ``config.py``):
 ``BayesianOptimization(f=None, allow_duplicate_points=True, random_state=<int>)`` over

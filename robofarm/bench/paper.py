@@ -1,4 +1,4 @@
-"""robofarm's ``paper`` preset against the paper's own code, robot by robot, on both grounds.
+"""``robofarm bench paper``: the ``paper`` preset against the paper's own code, on both grounds.
 
 ``../shared/reference/compare`` does this for the rough terrain; this benchmark adds the
 flat strip (where a 30-s walk is far less chaotic, so ranks mean more) and reports, per
@@ -87,7 +87,7 @@ def compare(
 
 
 def _replayed(job: tuple[str, str, str, float | None]) -> dict[str, Any]:
-    from robofarm.paperreplay import replay
+    from robofarm.bench.paperreplay import replay
 
     path, reference, env, duration = job
     return replay(Path(reference), Path(path), env=env, duration=duration or 30.0)

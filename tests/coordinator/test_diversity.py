@@ -14,7 +14,6 @@ from hypothesis import strategies as st
 from robofarm.coordinator import diversity
 from robofarm.coordinator.diversity import (
     LabelledTree,
-    bench_diversity,
     mean_pairwise_distance,
     pairwise_distance_matrix,
     random_tree,
@@ -254,12 +253,3 @@ def test_to_zss_round_trip_shape() -> None:
     assert node.label == "core"
     assert [c.label for c in node.children] == ["brick", "hinge"]
     assert node.children[0].children[0].label == "hinge"
-
-
-def test_bench_diversity_small() -> None:
-    result = bench_diversity(population=25, nodes=8, seed=1)
-    assert result["population"] == 25
-    assert result["pairs"] == 25 * 24 / 2
-    assert result["seconds_fast"] > 0
-    assert result["seconds_zss_sample_extrapolated"] > 0
-    assert set(result) >= {"population", "pairs", "seconds_fast", "seconds_zss_sample_extrapolated"}

@@ -225,12 +225,3 @@ def test_population_at_least_zss_on_same_trees() -> None:
     paper, zss = paper_distance_matrix(trees), pairwise_distance_matrix(trees)
     assert (paper >= zss).all()
     assert paper.sum() > zss.sum()
-
-
-def test_bench_paper_diversity_small() -> None:
-    result = paper_ted.bench_paper_diversity(population=12, seed=3)
-    assert result["pairs"] == 66
-    assert result["seconds_paper"] > 0
-    assert result["mean_paper_distance"] > 0
-    ratio = result["mean_paper_distance"] / result["mean_zss_distance"]
-    assert result["paper_over_zss"] == pytest.approx(ratio)

@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from robofarm import db
+from robofarm.bench.db import bench_writes
 
 
 def test_bench_writes(db_url: str) -> None:
-    report = db.bench_writes(db_url, robots=20, samples=5)
+    report = bench_writes(db_url, robots=20, samples=5)
     assert report["robots"] == 20 and report["samples"] == 100
     for key in ("add_robots_s", "record_results_s", "write_generation_s", "total_s"):
         assert report[key] >= 0

@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robofarm.fidelity import sample_robots
+from robofarm.bench.fidelity import sample_robots
 from robofarm.robot import develop
 from robofarm.worker import collision
 from robofarm.worker.presets import FAST, FAST_V1, PAPER, PAPER_V1, PhysicsPreset

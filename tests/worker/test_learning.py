@@ -24,6 +24,7 @@ from hypothesis import strategies as st
 from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
 
+from robofarm.bench.learn import benchmark_objective
 from robofarm.worker import learning
 from robofarm.worker.learning import (
     LearningResult,
@@ -31,7 +32,6 @@ from robofarm.worker.learning import (
     Posterior,
     Sample,
     UpperConfidenceBound,
-    bench_optimizer,
     fit_posterior,
     learn,
     maximise_acquisition,
@@ -500,8 +500,9 @@ def test_different_seeds_give_different_samples() -> None:
 def test_same_seed_gives_identical_samples_in_another_process() -> None:
     code = (
         "import json\n"
-        "from robofarm.worker.learning import LearningSettings, _benchmark_objective, learn\n"
-        "r = learn(_benchmark_objective, [0.1, 0.7, 0.4], seed=11,\n"
+        "from robofarm.bench.learn import benchmark_objective\n"
+        "from robofarm.worker.learning import LearningSettings, learn\n"
+        "r = learn(benchmark_objective, [0.1, 0.7, 0.4], seed=11,\n"
         "          settings=LearningSettings(budget=6, n_warmup=300, n_steps=300))\n"
         "print(json.dumps([[list(s.params), s.fitness] for s in r.samples]))\n"
     )
@@ -514,7 +515,7 @@ def test_same_seed_gives_identical_samples_in_another_process() -> None:
         timeout=120,
     )
     other = [(tuple(params), fitness) for params, fitness in json.loads(completed.stdout)]
-    here = learn(learning._benchmark_objective, [0.1, 0.7, 0.4], settings=small(), seed=11)
+    here = learn(benchmark_objective, [0.1, 0.7, 0.4], settings=small(), seed=11)
     assert sample_lists(here) == other
 
 
@@ -637,13 +638,3 @@ def test_invalid_x0_is_rejected(x0: object) -> None:
 def test_invalid_seed_is_rejected(seed: object) -> None:
     with pytest.raises(ValueError, match="seed"):
         learn(lambda x: 0.0, [0.5], settings=small(), seed=seed)  # type: ignore[arg-type]
-
-
-def test_bench_optimizer_reports_per_sample_cost() -> None:
-    report = bench_optimizer(dims=3, budget=4, seed=1, settings=small(budget=4))
-    assert set(report) >= {"dims", "budget", "optimizer_seconds", "optimizer_seconds_per_sample"}
-    assert report["dims"] == 3.0
-    assert report["budget"] == 4.0
-    assert report["optimizer_seconds"] > 0.0
-    assert report["optimizer_seconds_per_sample"] == pytest.approx(report["optimizer_seconds"] / 4)
-    assert all(type(value) is float for value in report.values())

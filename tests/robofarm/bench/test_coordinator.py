@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from robofarm import robot
-from robofarm.coordinator.bench import (
+from robofarm.bench.coordinator import (
     FARM_CPUS,
     GOAL,
     StandInDispatcher,

@@ -6,7 +6,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from robofarm.coordinator.farmbench import barrier_idle, bench_farm, project, simulate_generation
+from robofarm.bench.farm import barrier_idle, bench_farm, project, simulate_generation
 
 durations = st.lists(st.floats(0.01, 100.0), min_size=1, max_size=60)
 

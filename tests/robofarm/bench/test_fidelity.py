@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from robofarm.fidelity import SHIFT, measure, offsets
+from robofarm.bench.fidelity import SHIFT, measure, offsets
 
 
 def test_offsets_alternate_around_the_start() -> None:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from robofarm.benchmarks import bench_sim
+from robofarm.bench.sim import bench_sim
 from robofarm.worker.schedule import paper_schedule
 
 

@@ -1,0 +1,126 @@
+"""``robofarm bench learn``: the learner's own time against the simulation it steers.
+
+Issue 10's goal is optimizer time <= 5 % of simulation time per sample under ``paper``
+physics. ``bench_learn`` measures it on a real robot; ``bench_optimizer`` isolates the
+optimizer on a free synthetic objective (``python -m robofarm.bench.learn`` prints the
+per-dimension table that ``worker.learning``'s docstring quotes).
+"""
+
+from __future__ import annotations
+
+import numbers
+import time
+
+import numpy as np
+
+from robofarm import robot
+from robofarm.worker.learning import LearningSettings, learn
+from robofarm.worker.presets import get_preset
+from robofarm.worker.simulation import simulator_for
+
+__all__ = ["bench_learn", "bench_optimizer", "benchmark_objective", "learn_robot"]
+
+
+def learn_robot(*, pairs: int = 10, seed: int = 0) -> robot.Genome:
+    """The first random genome (from ``seed`` on) with ``pairs`` distinct hinges."""
+    settings = robot.RandomGenomeSettings(hinge_probability=0.8)
+    for s in range(seed, seed + 10_000):
+        genome = robot.random_genome(np.random.default_rng(s), settings)
+        if len(robot.hinges(genome)) == pairs:
+            return genome
+    raise ValueError(f"pairs: no random genome with {pairs} distinct hinges found")
+
+
+def bench_learn(*, seed: int = 0, budget: int = 30, preset: str = "paper") -> dict[str, object]:
+    """Optimizer time per sample against simulation time per sample for one robot's learning.
+
+    The goal (optimizer <= 5 % of simulation) is stated for the ``paper`` physics, whose
+    30-s trials are what the paper's robots paid for each sample.  Both wall seconds (what
+    ``learn`` records) and CPU seconds of this process are given: on a shared machine the
+    wall clock mostly measures the neighbours, CPU time the work itself.
+    """
+    genome = learn_robot(seed=seed)
+    body = robot.develop(genome)
+    sim = simulator_for(body, get_preset(preset))
+    settings = LearningSettings(budget=budget)
+    simulation_cpu = 0.0
+
+    def objective(x: np.ndarray) -> float:
+        nonlocal simulation_cpu
+        started = time.process_time()
+        fitness = sim.evaluate(x).fitness
+        simulation_cpu += time.process_time() - started
+        return fitness
+
+    started = time.process_time()
+    result = learn(objective, robot.parameters(genome), settings=settings, seed=seed)
+    optimizer_cpu = time.process_time() - started - simulation_cpu
+    # Per evaluation, x0 included (it needs no suggestion), for both: the ratio is the share.
+    per_sample = {
+        "optimizer_seconds_per_sample": round(result.optimizer_seconds / budget, 4),
+        "simulation_seconds_per_sample": round(result.simulation_seconds / budget, 4),
+        "ratio_optimizer_to_simulation": round(
+            result.optimizer_seconds / result.simulation_seconds, 4
+        ),
+        "cpu_optimizer_seconds_per_sample": round(optimizer_cpu / budget, 4),
+        "cpu_simulation_seconds_per_sample": round(simulation_cpu / budget, 4),
+        "cpu_ratio_optimizer_to_simulation": round(optimizer_cpu / simulation_cpu, 4),
+    }
+    return {
+        "robot": {"modules": body.size, "hinges": body.hinge_count, "parameters": sim.dimension},
+        "preset": preset,
+        "duration_s": sim.preset.duration,
+        "samples": budget,
+        "learning": {
+            "n_warmup": settings.n_warmup,
+            "n_starts": settings.n_starts,
+            "n_steps": settings.n_steps,
+        },
+        **per_sample,
+        "goal": 0.05,
+        "first_sample": result.samples[0].fitness,
+        "best": result.best_fitness,
+    }
+
+
+def benchmark_objective(x: np.ndarray) -> float:
+    """Smooth, multimodal, non-negative and essentially free to evaluate."""
+    return float(np.mean(1.0 + np.sin(3.0 * np.pi * x) * np.cos(2.0 * np.pi * x**2)))
+
+
+def bench_optimizer(
+    dims: int = 20,
+    budget: int = 30,
+    seed: int = 0,
+    *,
+    settings: LearningSettings | None = None,
+) -> dict[str, float]:
+    """Optimiser overhead of one learning run, isolated from any simulation cost.
+
+    The objective is negligible, so ``optimizer_seconds`` is what ``learn`` adds on top
+    of the physics; compare ``optimizer_seconds_per_sample`` with the simulation's cost.
+    Per sample means per evaluation, x0 included, as the simulation is counted.
+    """
+    if isinstance(dims, bool) or not isinstance(dims, numbers.Integral):
+        raise ValueError(f"dims must be an int >= 1, got {dims!r}")
+    if dims < 1:
+        raise ValueError(f"dims must be >= 1, got {dims!r}")
+    dims = int(dims)
+    chosen = LearningSettings(budget=budget) if settings is None else settings
+    x0 = np.random.default_rng(seed).random(dims)
+    result = learn(benchmark_objective, x0, settings=chosen, seed=seed)
+    return {
+        "dims": float(dims),
+        "budget": float(chosen.budget),
+        "optimizer_seconds": result.optimizer_seconds,
+        "optimizer_seconds_per_sample": result.optimizer_seconds / chosen.budget,
+    }
+
+
+if __name__ == "__main__":
+    for parameters in (2, 6, 12, 20):
+        per_sample = min(
+            bench_optimizer(dims=parameters, seed=repeat)["optimizer_seconds_per_sample"]
+            for repeat in range(3)
+        )
+        print(f"parameters={parameters:>3}  {per_sample * 1e3:6.2f} ms/sample")
