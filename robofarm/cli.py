@@ -11,6 +11,7 @@ import json
 import os
 import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
@@ -21,7 +22,7 @@ from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
 
 if TYPE_CHECKING:
     from robofarm.db import SessionFactory
-from robofarm.worker.presets import PRESETS, get_preset
+from robofarm.worker.presets import PRESETS, PhysicsPreset, get_preset
 
 USAGE_ERROR = 2
 
@@ -163,6 +164,95 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         _print_json(report)
     else:
         print(report["text"])
+    return 0
+
+
+def _size(text: str) -> tuple[int, int]:
+    """``--size WIDTHxHEIGHT``: even pixel counts (what H.264 in a browser needs)."""
+    width, _, height = text.lower().partition("x")
+    try:
+        size = (int(width), int(height))
+    except ValueError:
+        size = (0, 0)
+    if not all(16 <= n <= 4096 and n % 2 == 0 for n in size):
+        raise argparse.ArgumentTypeError(
+            f"must be WIDTHxHEIGHT in even pixels from 16 to 4096, like 640x480, got {text!r}"
+        )
+    return size
+
+
+def _fps(text: str) -> float:
+    value = _positive_float(text)
+    if value < 1 or value > 120:
+        raise argparse.ArgumentTypeError(f"must lie in [1, 120] frames per second, got {text!r}")
+    return value
+
+
+def _trial_preset(args: argparse.Namespace) -> PhysicsPreset:
+    """``--preset``, ``--duration``, ``--terrain`` as ``evaluate`` reads them."""
+    preset = get_preset(args.preset or "paper")
+    if args.duration is not None:
+        preset = preset.with_duration(args.duration)
+    if args.terrain is not None:
+        if preset.model == "v1" and args.terrain != "rough":
+            raise UsageError(f"--terrain: {preset.name} has only its rough corridor")
+        preset = preset.with_terrain(args.terrain)
+    return preset
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from robofarm.render import RenderJob, render_command
+    from robofarm.worker.render import View
+
+    recorded = None
+    if args.run is not None or args.robot is not None:
+        if args.run is None or args.robot is None or args.file is not None:
+            raise UsageError("--run, --robot: give both, and no GENOME file with them")
+        for flag in ("preset", "duration", "terrain", "params"):
+            if getattr(args, flag) is not None:
+                raise UsageError(f"--{flag}: a stored robot renders with its run's own")
+        from robofarm.stored import load_stored
+
+        trial, recorded = load_stored(args.db, args.run, args.robot)
+        genome, params, preset = trial.genome, trial.params, trial.preset
+    elif args.file is None:
+        raise UsageError("GENOME: give a genome file (- for standard input), or --run and --robot")
+    else:
+        genome = read_genome(args.file)
+        preset = _trial_preset(args)
+        params = robot.parameters(genome)
+        if args.params is not None:
+            params = read_params(args.params, len(params))
+    still = args.out if args.out is not None else None if args.video else "robot.png"
+    width, height = args.size
+    job = RenderJob(
+        genome=genome,
+        params=tuple(params),
+        preset=preset,
+        view=View(width=width, height=height, camera=args.camera, fps=args.fps),
+        still=None if still is None else Path(still),
+        video=None if args.video is None else Path(args.video),
+        recorded=recorded,
+    )
+    report = render_command(job, progress=not args.json)
+    if args.json:
+        _print_json(report)
+    else:
+        print(report["text"])
+    return 0
+
+
+def cmd_view(args: argparse.Namespace) -> int:
+    from robofarm.view import view_command
+
+    genome = read_genome(args.file)
+    preset = _trial_preset(args)
+    params = robot.parameters(genome)
+    if args.params is not None:
+        params = read_params(args.params, len(params))
+    trials = view_command(genome, params=params, preset=preset)
+    if trials:
+        print(f"fitness: {trials[-1].fitness:.4f} m ({len(trials)} trials shown)")
     return 0
 
 
@@ -389,6 +479,47 @@ def _add_polling(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def _add_trial(parser: argparse.ArgumentParser, presets: list[str]) -> None:
+    """The flags that say which trial of a genome file: as ``evaluate`` takes them."""
+    parser.add_argument("--preset", choices=presets, help="physics (default paper)")
+    parser.add_argument("--duration", type=_positive_float, help="simulated seconds (30)")
+    parser.add_argument("--terrain", choices=["rough", "flat"], help="the ground (rough)")
+    parser.add_argument(
+        "--params", help="controller parameters instead of the genome's own (as evaluate)"
+    )
+
+
+def _add_render(sub: argparse._SubParsersAction[_Parser], presets: list[str]) -> None:
+    draw = sub.add_parser(
+        "render",
+        help="a still of a robot and a video of its gait (headless; prints the trial's fitness)",
+    )
+    draw.add_argument("file", nargs="?", help="genome JSON file, or - for standard input")
+    _add_trial(draw, presets)
+    draw.add_argument("--run", type=_positive_int, help="a stored robot's run (with --robot)")
+    draw.add_argument("--robot", type=_seed, help="the stored robot's id, with its learned params")
+    _add_db(draw)
+    draw.add_argument("--out", help="the still, PNG (default robot.png when there is no --video)")
+    draw.add_argument("--video", help="the gait over the whole trial, H.264 MP4")
+    draw.add_argument("--fps", type=_fps, default=30.0, help="video frames per second (30)")
+    draw.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (640x480)")
+    draw.add_argument(
+        "--camera",
+        choices=["track", "side", "top"],
+        default="track",
+        help="track: follows the core; side, top: fixed, framing the whole walk",
+    )
+    draw.add_argument("--json", action="store_true", help="print one JSON object, no bar")
+    draw.set_defaults(func=cmd_render)
+
+    view = sub.add_parser(
+        "view", help="MuJoCo's interactive viewer with the controller running (needs a display)"
+    )
+    view.add_argument("file", help="genome JSON file, or - for standard input")
+    _add_trial(view, presets)
+    view.set_defaults(func=cmd_view)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="robofarm", description=__doc__.splitlines()[0] if __doc__ else None)
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -428,6 +559,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     ev.set_defaults(func=cmd_evaluate)
+
+    _add_render(sub, presets)
 
     run = sub.add_parser("run", help="create a run and drive it to its end")
     run.add_argument("--preset", choices=["quick", "paper"], default="quick")

@@ -1,0 +1,74 @@
+"""``robofarm view``: MuJoCo's interactive viewer with the robot's controller running.
+
+An MJCF file opened in the viewer lies still, since the controller is not part of the
+model. Here the evaluating simulator itself drives the viewer, through a frame hook at
+60 frames per simulated second paced to the wall clock, so what moves on screen is the
+trial ``robofarm evaluate`` scores; at its end the trial starts again, until the window
+is closed.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from collections.abc import Sequence
+
+import mujoco
+
+from robofarm import robot
+from robofarm.worker.presets import PhysicsPreset
+from robofarm.worker.render import RenderError, frame_steps
+from robofarm.worker.simulation import Evaluation, FrameHook, simulator_for
+
+__all__ = ["FPS", "has_display", "view_command"]
+
+FPS = 60.0
+
+
+class _Closed(Exception):
+    """The window was closed mid-trial: ends the trial from inside the frame hook."""
+
+
+def has_display() -> bool:
+    """Whether a window can open here (the viewer needs GLFW on a display)."""
+    if sys.platform != "linux":
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def view_command(
+    genome: robot.Genome, *, params: Sequence[float], preset: PhysicsPreset
+) -> list[Evaluation]:
+    """Show trials until the window closes; the evaluations of those that finished."""
+    if not has_display():
+        raise RenderError(
+            "view: needs a display (DISPLAY is not set); headless, draw a video instead: "
+            "robofarm render GENOME --video gait.mp4"
+        )
+    import mujoco.viewer
+
+    sim = simulator_for(robot.develop(genome), preset)
+    steps = frame_steps(sim, FPS)
+    try:
+        viewer = mujoco.viewer.launch_passive(sim.robot.model, sim.data)
+    except (RuntimeError, OSError) as error:
+        raise RenderError(f"view: cannot open MuJoCo's viewer: {error}") from None
+    finished: list[Evaluation] = []
+    with viewer:
+        while viewer.is_running():
+            started = time.perf_counter()
+
+            def show(_: int, data: mujoco.MjData, started: float = started) -> None:
+                if not viewer.is_running():
+                    raise _Closed
+                viewer.sync()
+                ahead = data.time - (time.perf_counter() - started)
+                if ahead > 0:
+                    time.sleep(ahead)
+
+            try:
+                finished.append(sim.evaluate(params, frames=FrameHook(steps=steps, on_frame=show)))
+            except _Closed:
+                break
+    return finished
