@@ -7,7 +7,7 @@ against the simulation's), ``diversity`` (both tree distances, timed), ``coordin
 (the per-generation write paths), ``model`` and ``paper`` (the ``paper`` model and its
 scores against the paper's own code; ``paperreplay`` is the latter's version floor),
 ``learnref`` (the learner against bayes_opt; ``learnref_server`` runs in the reference's
-venv). ``common`` holds what several share.
+venv), ``render`` (a still's and a video's cost). ``common`` holds what several share.
 
 Adding a benchmark to the command line is one entry in ``BENCHMARKS``. Each entry imports
 its module inside its callable, never here: the command line builds its parser from this
@@ -109,6 +109,13 @@ def _learn_reference(args: argparse.Namespace) -> dict[str, object]:
     )
 
 
+def _render(args: argparse.Namespace) -> dict[str, object]:
+    from robofarm.bench.render import bench_render
+
+    duration = 2.0 if args.duration is None else args.duration
+    return bench_render(repeats=args.repeats, video_seconds=duration, seed=args.seed)
+
+
 BENCHMARKS: Mapping[str, Benchmark] = MappingProxyType(
     {
         b.name: b
@@ -128,6 +135,7 @@ BENCHMARKS: Mapping[str, Benchmark] = MappingProxyType(
                 "the learner's gain against bayes_opt 1.4.3 as the paper runs it",
                 _learn_reference,
             ),
+            Benchmark("render", "seconds per still and per second of video at 640x480", _render),
         )
     }
 )

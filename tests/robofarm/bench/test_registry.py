@@ -34,6 +34,7 @@ def test_the_bench_choices_are_the_registry() -> None:
         "model",
         "paper",
         "learn-reference",
+        "render",
     ]
     for name, benchmark in BENCHMARKS.items():
         assert benchmark.name == name and benchmark.help and "\n" not in benchmark.help
