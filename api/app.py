@@ -16,17 +16,20 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
 
 from robofarm import db
+from robofarm.api.media import MediaStore, default_media_dir
 from robofarm.api.routes import api_router
+from robofarm.worker.render import View
 
 log = logging.getLogger(__name__)
 
 
-def create_app(*, database_url: str | None = None) -> FastAPI:
+def create_app(*, database_url: str | None = None, media: MediaStore | None = None) -> FastAPI:
     """The API over ``database_url`` (default: ``$ROBOFARM_DATABASE_URL``, else the SQLite
     file ``robofarm.sqlite``), migrated to the current schema as every CLI command does.
 
     Raises ``ValueError`` for a bad URL and SQLAlchemy's ``OperationalError`` when the
-    database cannot be reached.
+    database cannot be reached. ``media`` caches the robots' pictures (default: 320x240
+    stills and 25-fps videos in ``api.media.default_media_dir``).
     """
     engine = db.make_engine(database_url)
     try:
@@ -35,9 +38,16 @@ def create_app(*, database_url: str | None = None) -> FastAPI:
         engine.dispose()
         raise
 
+    store = media or MediaStore(
+        directory=default_media_dir(database_url),
+        still=View(width=320, height=240),
+        video=View(width=320, height=240, fps=25.0),
+    )
+
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
         yield
+        store.close()  # no video is drawn for a server that stopped
         engine.dispose()  # close pooled connections when the server stops
 
     app = FastAPI(
@@ -46,6 +56,7 @@ def create_app(*, database_url: str | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.sessions = db.session_factory(engine)
+    app.state.media = store
     app.include_router(api_router)
     app.add_exception_handler(db.NotFoundError, _not_found)
     app.add_exception_handler(OperationalError, _database_unavailable)

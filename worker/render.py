@@ -42,6 +42,7 @@ __all__ = [
     "Still",
     "Video",
     "View",
+    "check_gl",
     "frame_steps",
     "render_still",
     "render_video",
@@ -160,10 +161,18 @@ def _gl_hint(reason: str) -> str:
     )
 
 
-def _renderer(model: mujoco.MjModel, view: View) -> mujoco.Renderer:
+def check_gl() -> None:
+    """Raise the ``RenderError`` that drawing would, where that is known without making
+    a GL context (``MUJOCO_GL`` refused or disabled; the extra missing): for callers that
+    would otherwise only find out in the background."""
+    _imageio()
     problem = _gl_problem()
     if problem is not None:
         raise RenderError(f"cannot render: {problem}")
+
+
+def _renderer(model: mujoco.MjModel, view: View) -> mujoco.Renderer:
+    check_gl()
     # The offscreen buffer is part of the model's visual options, which no physics reads.
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, view.width)
     model.vis.global_.offheight = max(model.vis.global_.offheight, view.height)
@@ -322,12 +331,14 @@ def render_video(
     out: Path | str,
     view: View,
     progress: bool = False,
+    on_frame: Callable[[int, int], None] | None = None,
 ) -> Video:
     """An H.264 MP4 of the trial with ``params``, the camera per ``view``.
 
     The trial is simulated twice: once plainly, for where the walk ends (marked from the
     first frame on), then with the frame hook; both give the same numbers, and the second
     one's evaluation is returned. A robot without hinges stands still for the whole video.
+    ``on_frame(done, total)`` follows the drawing (the API's "rendering 120 of 751").
     """
     imageio = _imageio()
     started = time.perf_counter()
@@ -340,6 +351,11 @@ def render_video(
     painter = _Painter(sim, view, end=end)
     bar = tqdm(total=len(steps), desc="frames", unit="frame", disable=not progress, leave=False)
     drawn = 0
+
+    def tick() -> None:
+        bar.update(1)
+        if on_frame is not None:
+            on_frame(drawn, len(steps))
 
     def record(target: Path) -> Evaluation:
         nonlocal drawn
@@ -360,14 +376,14 @@ def render_video(
                 nonlocal drawn
                 writer.append_data(painter.draw(_start_data(sim) if steps[k] == 0 else data))
                 drawn += 1
-                bar.update(1)
+                tick()
 
             if sim.robot.model.nu == 0:
                 still = painter.draw(_start_data(sim))
                 for _ in steps:
                     writer.append_data(still)
                     drawn += 1
-                    bar.update(1)
+                    tick()
                 return first
             return sim.evaluate(params, frames=FrameHook(steps=steps, on_frame=on_frame))
         finally:

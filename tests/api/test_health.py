@@ -40,6 +40,8 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
         "/runs/{run_id}/robots/{robot_id}",
         "/runs/{run_id}/robots/{robot_id}/samples",
         "/runs/{run_id}/robots/{robot_id}/mjcf",
+        "/runs/{run_id}/robots/{robot_id}/image.png",
+        "/runs/{run_id}/robots/{robot_id}/video.mp4",
     }
     assert set(paths["/runs"]) == {"get", "post"}
     mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]
