@@ -4,8 +4,8 @@ The figures a user plans with: seconds per still (a GL context, one frame, the P
 the API spends inside a thumbnail's request) and wall seconds per second of video (the
 trial simulated twice, every frame drawn and encoded: what a gait video in the dashboard
 waits for), both at 640x480 on the bench robot (``common.bench_robot``) under ``fast``.
-The render share says how much of a video is drawing rather than physics. With ``cache``
-it also times the API's second request for the same still, served from disk.
+The render share says how much of a video is drawing rather than physics. It also times
+the API's store asked twice for the same still: drawn, then served from disk.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from robofarm import robot
 from robofarm.bench.common import bench_robot
-from robofarm.worker.presets import FAST
+from robofarm.worker.presets import FAST, PhysicsPreset
 from robofarm.worker.render import View, render_still, render_video
 from robofarm.worker.simulation import simulator_for
 
@@ -51,6 +51,7 @@ def bench_render(
         simulation = time.perf_counter() - started
         video = render_video(sim, params, out=Path(tmp) / "gait.mp4", view=view)
         megabytes = video.path.stat().st_size / 1e6
+        cache = _cache_effect(Path(tmp) / "media", genome, params, preset, view)
     if video.evaluation.fitness != plain.fitness:
         raise RuntimeError("render: the recorded trial's fitness is not the evaluation's")
     per_second = video.seconds / video_seconds
@@ -71,4 +72,33 @@ def bench_render(
         "simulation_share": round(2 * simulation / video.seconds, 4),
         "video_megabytes_per_trial_second": round(megabytes / video_seconds, 3),
         "fitness_equal": True,
+        **cache,
+    }
+
+
+def _cache_effect(
+    directory: Path,
+    genome: robot.Genome,
+    params: tuple[float, ...],
+    preset: PhysicsPreset,
+    view: View,
+) -> dict[str, object]:
+    """The API's store asked twice for one still: drawn, then found on disk."""
+    from robofarm.api.media import MediaStore
+    from robofarm.stored import StoredTrial
+
+    store = MediaStore(directory=directory, still=view, video=view)
+    trial = StoredTrial(genome=genome, params=params, preset=preset, learned=False)
+    try:
+        timings = []
+        for _ in range(2):
+            started = time.perf_counter()
+            store.still("bench", trial)
+            timings.append(time.perf_counter() - started)
+    finally:
+        store.close()
+    return {
+        "api_still_first_seconds": round(timings[0], 4),
+        "api_still_cached_seconds": round(timings[1], 5),
+        "api_cache_speedup": round(timings[0] / timings[1], 1),
     }

@@ -18,6 +18,8 @@ def test_the_render_report_adds_up() -> None:
     share = report["simulation_share"]
     assert isinstance(share, float) and 0 < share < 1
     assert report["fitness_equal"] is True
+    first, cached = report["api_still_first_seconds"], report["api_still_cached_seconds"]
+    assert isinstance(first, float) and isinstance(cached, float) and cached < first
 
 
 def test_bad_arguments_are_refused_by_name() -> None:
