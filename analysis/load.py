@@ -14,7 +14,6 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any, Final, TypeAlias
 
 import numpy as np
@@ -22,6 +21,7 @@ import numpy.typing as npt
 from sqlalchemy import URL, Engine, inspect
 
 from robofarm import db
+from robofarm.dbname import db_option, require_existing
 
 __all__ = [
     "IN_PROGRESS_STATUSES",
@@ -164,10 +164,15 @@ def run_data(run: db.RunRow, stats: Sequence[db.GenerationStatsRow]) -> RunData:
 
 
 def load_runs(
-    sessions: db.SessionFactory, *, run_ids: Sequence[int] | None = None
+    sessions: db.SessionFactory,
+    *,
+    run_ids: Sequence[int] | None = None,
+    source: str = "this database",
 ) -> tuple[list[RunData], list[int]]:
     """The selected runs (all, by default) with their curves, and the selected ids that
-    have no generation yet. An id not in the database is an error, never silently empty.
+    have no generation yet. An id not in the database is an error, never silently empty,
+    and names ``source`` (the database's URL, as ``load_dataset`` passes it): with several
+    databases about, a wrong ``--db`` is the likelier mistake.
 
     Each run's row is read before its statistics, so a run that completes a generation
     meanwhile shows at worst a stale status next to its newest curve, never the reverse.
@@ -181,7 +186,7 @@ def load_runs(
             if missing:
                 which = "run" if len(missing) == 1 else "runs"
                 ids = ", ".join(str(i) for i in missing)
-                raise ValueError(f"--runs: no {which} {ids} in this database")
+                raise ValueError(f"--runs: no {which} {ids} in {source}")
             runs = [row for row in found.values() if row is not None]
         loaded: list[RunData] = []
         empty: list[int] = []
@@ -212,12 +217,10 @@ def _database_url(url: str | URL | None) -> URL:
         path = parsed.database
         if not path or path == ":memory:":
             raise ValueError(f"--db: {_shown(parsed)!r}: an in-memory database holds no runs")
-        if not Path(path).is_file():
-            raise ValueError(f"--db: {path}: no such file")
-    return parsed
+    return require_existing(url)
 
 
-def _check_schema(engine: Engine, shown: str) -> None:
+def _check_schema(engine: Engine, shown: str, url: str | URL | None) -> None:
     if not inspect(engine).has_table("generation_stats"):
         raise ValueError(f"--db: {shown}: not a robofarm database (no generation_stats table)")
     with engine.connect() as connection:
@@ -226,7 +229,7 @@ def _check_schema(engine: Engine, shown: str) -> None:
     if revision != head:
         raise ValueError(
             f"--db: {shown}: schema revision {revision}, this robofarm reads {head} "
-            "(any other robofarm command, e.g. `robofarm runs --db URL`, upgrades it)"
+            f"(any other robofarm command, e.g. `robofarm runs{db_option(url)}`, upgrades it)"
         )
 
 
@@ -237,8 +240,8 @@ def load_dataset(url: str | URL | None, *, run_ids: Sequence[int] | None = None)
     shown = _shown(parsed)
     engine = db.make_engine(parsed)
     try:
-        _check_schema(engine, shown)
-        runs, empty = load_runs(db.session_factory(engine), run_ids=run_ids)
+        _check_schema(engine, shown, url)
+        runs, empty = load_runs(db.session_factory(engine), run_ids=run_ids, source=shown)
     finally:
         engine.dispose()
     if not runs:
@@ -248,5 +251,5 @@ def load_dataset(url: str | URL | None, *, run_ids: Sequence[int] | None = None)
             )
         if empty:
             raise ValueError(f"--db: {shown}: no run has a completed generation yet")
-        raise ValueError(f"--db: {shown}: no runs (start one with `robofarm run`)")
+        raise ValueError(f"--db: {shown}: no runs (start one with `robofarm run{db_option(url)}`)")
     return Dataset(source=shown, runs=tuple(runs), without_generations=tuple(empty))

@@ -9,8 +9,10 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 from collections.abc import Callable, Sequence
+from datetime import UTC, datetime
 from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
@@ -21,7 +23,7 @@ from robofarm import robot
 from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
 
 if TYPE_CHECKING:
-    from robofarm.db import SessionFactory
+    from robofarm.db import RunRow, SessionFactory
 from robofarm.worker.presets import PRESETS, PhysicsPreset, get_preset
 
 USAGE_ERROR = 2
@@ -268,29 +270,108 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _sessions(url: str | None) -> SessionFactory:
-    from robofarm import db
+def _sessions(url: str | None, *, create: bool) -> SessionFactory:
+    """Sessions on the database at ``url``, migrated to the current schema.
 
+    Only the commands that make runs (``create``: run, coordinator) may create a database;
+    the others need one that exists, so a SQLite path that is not there is exit 2 naming
+    it rather than a new empty file (see ``dbname.require_existing``). An existing database
+    at an older revision is upgraded either way, as every robofarm process does.
+    """
+    from robofarm import db
+    from robofarm.dbname import require_existing
+
+    if not create:
+        require_existing(url)
     engine = db.make_engine(url)
     db.migrate(engine)
     return db.session_factory(engine)
 
 
+def _existing_run(sessions: SessionFactory, run_id: int, url: str | None) -> RunRow:
+    """The run's row, or exit 2 naming the database it is not in (a wrong ``--db`` is the
+    likelier mistake than a wrong id)."""
+    from robofarm import db
+    from robofarm.dbname import shown
+
+    with sessions() as session:
+        run = db.get_run(session, run_id)
+    if run is None:
+        raise UsageError(f"run {run_id}: no such run in {shown(url)}")
+    return run
+
+
+def _farm_options(args: argparse.Namespace) -> str:
+    """The farm flags given (``--local``, ``--ray-address``), for a hint to resume with."""
+    if args.local:
+        return " --local"
+    if args.ray_address:
+        return f" --ray-address {shlex.quote(args.ray_address)}"
+    return ""
+
+
 def cmd_run(args: argparse.Namespace) -> int:
-    from robofarm.runs import create_run, make_config
+    from robofarm.launch import create_run, make_config
 
     config = make_config(preset=args.preset, config_file=args.config, sets=args.set, seed=args.seed)
-    sessions = _sessions(args.db)
+    from robofarm.dbname import db_option  # only now: a rejected config needs no database
+
+    sessions = _sessions(args.db, create=True)
     run_id = create_run(sessions, config=config, name=args.name)
-    sys.stderr.write(f"run {run_id} created; resume it with `robofarm resume {run_id}`\n")
+    on_db = db_option(args.db)
     if args.queue_only:
+        # A queued run is driven by whichever coordinator claims it, not by `resume`.
+        sys.stderr.write(
+            f"run {run_id} queued; a coordinator drives it: `robofarm coordinator{on_db}` "
+            f"(or `robofarm serve{on_db}`)\n"
+        )
         print(run_id)
         return 0
+    sys.stderr.write(
+        f"run {run_id} created; resume it with "
+        f"`robofarm resume {run_id}{on_db}{_farm_options(args)}`\n"
+    )
     return _drive_and_report(sessions, run_id, args)
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
-    return _drive_and_report(_sessions(args.db), args.run, args)
+    """Continue a run; what the database alone can answer (no such run, nothing left to
+    do, another coordinator's live lease) is answered before Ray or the learner is loaded,
+    since starting a farm to find that out takes seconds."""
+    from robofarm import db
+
+    sessions = _sessions(args.db, create=False)
+    run = _existing_run(sessions, args.run, args.db)
+    if run.status == "finished":
+        sys.stderr.write(f"run {run.id}: already finished, nothing to resume\n")
+        _print_summary(_finished_summary(sessions, run), json_output=args.json)
+        return 0
+    if run.status in db.TERMINAL_RUN_STATUSES:
+        raise UsageError(f"run {run.id}: is {run.status}, nothing to resume")
+    now = datetime.now(UTC)
+    if run.lease_expires_at is not None and run.lease_expires_at > now:
+        raise LeaseError(  # the coordinator's own words for it, checked again when it claims
+            f"run {run.id}: driven by {run.lease_owner} (lease until "
+            f"{run.lease_expires_at:%Y-%m-%d %H:%M:%S} UTC)"
+        )
+    return _drive_and_report(sessions, run.id, args)
+
+
+def _finished_summary(sessions: SessionFactory, run: RunRow) -> dict[str, object]:
+    """What driving the run printed when it finished, from its last generation's row."""
+    from robofarm import db
+
+    with sessions() as session:
+        stats = db.generation_stats(session, run.id)
+    last = max(stats, key=lambda row: row.generation)
+    return {
+        "run": run.id,
+        "generation": last.generation,
+        "evaluations": last.evaluations,
+        "best_so_far": last.best_so_far,
+        "best": last.best,
+        "mean": last.mean,
+    }
 
 
 def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Namespace) -> int:
@@ -304,11 +385,15 @@ def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Name
         progress=not args.json,
         lease_ttl=args.lease_ttl,
     )
-    if args.json:
+    _print_summary(summary, json_output=args.json)
+    return 0
+
+
+def _print_summary(summary: dict[str, object], *, json_output: bool) -> None:
+    if json_output:
         _print_json(summary)
     else:
         print(_summary_text(summary))
-    return 0
 
 
 def cmd_coordinator(args: argparse.Namespace) -> int:
@@ -318,7 +403,7 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
         sys.stderr.write(f"robofarm coordinator: {message}\n")
 
     finished = serve_runs(
-        _sessions(args.db),
+        _sessions(args.db, create=True),
         local=args.local,
         ray_address=args.ray_address,
         poll_seconds=args.poll,
@@ -350,13 +435,14 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_cancel(args: argparse.Namespace) -> int:
     from robofarm import db
+    from robofarm.dbname import shown
 
-    sessions = _sessions(args.db)
+    sessions = _sessions(args.db, create=False)
     with sessions() as session:
         try:
             ended = db.cancel_run(session, args.run)
         except db.NotFoundError:
-            raise UsageError(f"run: no run {args.run} in this database") from None
+            raise UsageError(f"run {args.run}: no such run in {shown(args.db)}") from None
         if ended is not None:
             raise UsageError(f"run: run {args.run} is already {ended}")
         session.commit()
@@ -401,18 +487,20 @@ def cmd_node(args: argparse.Namespace) -> int:
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
+    sessions = _sessions(args.db, create=False)
+    from robofarm.dbname import db_option
     from robofarm.runs import runs_table
 
-    print(runs_table(_sessions(args.db)))
+    print(runs_table(sessions, db_option=db_option(args.db)))
     return 0
 
 
 def cmd_recheck(args: argparse.Namespace) -> int:
+    sessions = _sessions(args.db, create=False)
+    _existing_run(sessions, args.run, args.db)  # before loading the simulator
     from robofarm.recheck import recheck, recheck_text
 
-    report = recheck(
-        _sessions(args.db), args.run, top=args.top, preset=args.preset, progress=not args.json
-    )
+    report = recheck(sessions, args.run, top=args.top, preset=args.preset, progress=not args.json)
     if args.json:
         _print_json(report)
     else:

@@ -1,18 +1,17 @@
-"""``robofarm run``, ``runs`` and ``resume``: launching and watching runs from a terminal."""
+"""``robofarm run``, ``runs`` and ``resume``: driving and watching runs from a terminal
+(making one, config and row, is ``robofarm.launch``)."""
 
 from __future__ import annotations
 
-import json
 import sys
 import threading
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from typing import Any
 
 from tqdm import tqdm
 
 from robofarm import db
-from robofarm.coordinator.config import ConfigError, RunConfig, build_config, parse_value
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress
@@ -54,31 +53,6 @@ class ProgressBar:
             self._bar.close()
 
 
-def parse_sets(items: Sequence[str]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise ConfigError(f"--set {item!r}: expected key=value")
-        out[key.strip()] = parse_value(value.strip())
-    return out
-
-
-def read_config_file(path: str | None) -> dict[str, Any]:
-    if path is None:
-        return {}
-    try:
-        with open(path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
-    except json.JSONDecodeError as error:
-        raise ConfigError(f"{path}: not valid JSON (line {error.lineno}: {error.msg})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: must hold a JSON object of config keys")
-    return data
-
-
 def make_dispatcher(*, local: bool, ray_address: str | None) -> Dispatcher:
     if local:
         return LocalDispatcher()
@@ -115,30 +89,13 @@ def drive(
     }
 
 
-def make_config(
-    *, preset: str, config_file: str | None, sets: Sequence[str], seed: int | None
-) -> RunConfig:
-    """Validate everything before any database is touched: no half-written runs."""
-    overrides = parse_sets(sets)
-    if seed is not None:
-        overrides["seed"] = seed
-    return build_config(preset=preset, base=read_config_file(config_file), overrides=overrides)
-
-
-def create_run(sessions: db.SessionFactory, *, config: RunConfig, name: str | None) -> int:
-    with sessions() as session:
-        run_id = db.create_run(
-            session, config=config.model_dump(mode="json"), seed=config.seed, name=name
-        )
-        session.commit()
-    return run_id
-
-
-def runs_table(sessions: db.SessionFactory) -> str:
+def runs_table(sessions: db.SessionFactory, *, db_option: str = "") -> str:
+    """The runs as a table; ``db_option`` (`` --db URL``, see ``robofarm.dbname``) goes into
+    the hint of an empty database, so that the run it suggests lands in this one."""
     with sessions() as session:
         rows = db.list_runs(session)
     if not rows:
-        return "no runs yet: start one with `robofarm run --preset quick`"
+        return f"no runs yet: start one with `robofarm run --preset quick{db_option}`"
     lines = [f"{'id':>4}  {'status':<9}  {'gen':>5}  {'evaluations':>11}  {'seed':>6}  name"]
     for r in rows:
         lines.append(

@@ -179,6 +179,7 @@ def serve(
 ) -> int:
     """Serve the API until SIGINT/SIGTERM; returns the exit code (0 after a clean stop)."""
     from robofarm.api import create_app
+    from robofarm.dbname import db_option
     from robofarm.runs import make_dispatcher
 
     if not coordinator and (local or ray_address):
@@ -210,7 +211,10 @@ def serve(
                 worker.start()
                 _log(f"coordinator started ({'in this process' if local else 'on Ray'})")
             else:
-                _log("no coordinator here: runs stay queued for a `robofarm coordinator`")
+                _log(
+                    "no coordinator here: runs stay queued for a "
+                    f"`robofarm coordinator{db_option(database_url)}`"
+                )
             shown = f"[{host}]" if ":" in host else host
             _log(f"API on http://{shown}:{port} (OpenAPI docs at /docs)")
             try:

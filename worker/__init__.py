@@ -2,12 +2,30 @@
 
 Workers are stateless: a task gets a genome and seeds, returns numbers, and never touches
 the database, so any number of them on any machine give the same results.
+
+The names below are imported on first use (PEP 562): ``robofarm.worker.presets`` is what
+a run's config and the command line need, and importing the package must not pull MuJoCo
+(``model``, ``simulation``) in with it, or ``robofarm --help`` and rejecting a bad
+``--set`` would wait for it.
 """
 
-from robofarm.worker.model import RobotModel, build_spec, compile_robot, mjcf
-from robofarm.worker.presets import FAST, PAPER, PRESETS, PhysicsPreset, get_preset
-from robofarm.worker.simulation import Evaluation, Simulator, evaluate_genome, simulator_for
-from robofarm.worker.terrain import Terrain, TerrainSettings, make_terrain
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from robofarm.worker.model import RobotModel, build_spec, compile_robot, mjcf
+    from robofarm.worker.presets import FAST, PAPER, PRESETS, PhysicsPreset, get_preset
+    from robofarm.worker.simulation import Evaluation, Simulator, evaluate_genome, simulator_for
+    from robofarm.worker.terrain import Terrain, TerrainSettings, make_terrain
+
+_HOMES = {
+    **dict.fromkeys(("RobotModel", "build_spec", "compile_robot", "mjcf"), "model"),
+    **dict.fromkeys(("FAST", "PAPER", "PRESETS", "PhysicsPreset", "get_preset"), "presets"),
+    **dict.fromkeys(("Evaluation", "Simulator", "evaluate_genome", "simulator_for"), "simulation"),
+    **dict.fromkeys(("Terrain", "TerrainSettings", "make_terrain"), "terrain"),
+}
 
 __all__ = [
     "FAST",
@@ -27,3 +45,13 @@ __all__ = [
     "mjcf",
     "simulator_for",
 ]
+
+
+def __getattr__(name: str) -> object:
+    """Import a name's module the first time the name is asked for."""
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -74,9 +76,9 @@ def test_runs_without_a_generation_are_left_out_and_listed(unfinished_url: str) 
 
 
 def test_unknown_run_ids_are_named(study_url: str) -> None:
-    with pytest.raises(ValueError, match=r"^--runs: no run 9 in this database$"):
+    with pytest.raises(ValueError, match=rf"^--runs: no run 9 in {re.escape(study_url)}$"):
         load_dataset(study_url, run_ids=[1, 9])
-    with pytest.raises(ValueError, match=r"^--runs: no runs 7, 8 in this database$"):
+    with pytest.raises(ValueError, match=rf"^--runs: no runs 7, 8 in {re.escape(study_url)}$"):
         load_dataset(study_url, run_ids=[7, 8])
 
 
@@ -87,7 +89,7 @@ def test_selected_runs_with_nothing_yet_are_refused(unfinished_url: str) -> None
 
 def test_databases_without_generations_are_refused(tmp_path) -> None:  # type: ignore[no-untyped-def]
     missing = tmp_path / "typo.sqlite"
-    with pytest.raises(ValueError, match=r"^--db: .*typo.sqlite: no such file$"):
+    with pytest.raises(ValueError, match=r"^--db: .*typo.sqlite: no such file \(`robofarm run"):
         load_dataset(f"sqlite:///{missing}")
     assert not missing.exists()  # a report never creates a database
 
@@ -99,7 +101,7 @@ def test_databases_without_generations_are_refused(tmp_path) -> None:  # type: i
     url = f"sqlite:///{tmp_path / 'empty.sqlite'}"
     engine = db.make_engine(url)
     db.migrate(engine)
-    with pytest.raises(ValueError, match=r"^--db: .*: no runs \(start one with `robofarm run`\)$"):
+    with pytest.raises(ValueError, match=r"^--db: .*: no runs \(start one with `robofarm run --db"):
         load_dataset(url)
     with db.session_factory(engine)() as session:
         db.create_run(session, config={"seed": 0}, seed=0)

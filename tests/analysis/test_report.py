@@ -101,7 +101,7 @@ def test_the_command_refuses_bad_input_with_exit_2_and_one_line(
 ) -> None:
     cases = {
         ("--runs", "1,x"): "robofarm: error: --runs: 'x': expected run ids like 1,2,5-9",
-        ("--runs", "1,9"): "robofarm: error: --runs: no run 9 in this database",
+        ("--runs", "1,9"): f"robofarm: error: --runs: no run 9 in {study_url}",
         ("--runs", "3-1"): "robofarm: error: --runs: '3-1': a range must go upwards, like 1-3",
     }
     for extra, message in cases.items():
@@ -110,7 +110,10 @@ def test_the_command_refuses_bad_input_with_exit_2_and_one_line(
         assert err == message + "\n"
     missing = tmp_path / "nope.sqlite"
     assert main(["report", "--db", f"sqlite:///{missing}", "--out", str(tmp_path / "x")]) == 2
-    assert capsys.readouterr().err == f"robofarm: error: --db: {missing}: no such file\n"
+    assert capsys.readouterr().err == (
+        f"robofarm: error: --db: {missing}: no such file "
+        f"(`robofarm run --db sqlite:///{missing}` creates a database)\n"
+    )
     assert not (tmp_path / "x").exists()  # nothing written on bad input
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "a").touch()

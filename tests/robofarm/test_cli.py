@@ -155,7 +155,9 @@ def test_bad_input_exits_2_with_one_line(
 
 def test_runs_lists_created_runs(tmp_path) -> None:  # type: ignore[no-untyped-def]
     url = f"sqlite:///{tmp_path / 'r.sqlite'}"
-    assert "no runs yet" in run_cli("runs", "--db", url).stdout
+    before = run_cli("runs", "--db", url)  # a listing never creates the database it lists
+    assert before.returncode == 2 and "no such file" in before.stderr
+    assert not (tmp_path / "r.sqlite").exists()
     created = run_cli("run", "--queue-only", "--seed", "4", "--name", "demo", "--db", url)
     assert created.returncode == 0, created.stderr
     listing = run_cli("runs", "--db", url).stdout
@@ -172,7 +174,7 @@ def test_cancel_marks_a_run_and_refuses_twice(tmp_path) -> None:  # type: ignore
     assert run_cli("cancel", "99", "--db", url).returncode == 2
     assert "cancelled" in run_cli("runs", "--db", url).stdout
     resumed = run_cli("resume", run_id, "--local", "--db", url)
-    assert resumed.returncode == 1 and "is cancelled, nothing to resume" in resumed.stderr
+    assert resumed.returncode == 2 and "is cancelled, nothing to resume" in resumed.stderr
 
 
 def test_coordinator_drives_queued_runs_to_the_same_result_as_resume(tmp_path) -> None:  # type: ignore[no-untyped-def]

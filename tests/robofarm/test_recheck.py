@@ -70,8 +70,9 @@ def test_a_run_on_the_v1_physics_still_reproduces_and_keeps_its_terrain(tmp_path
 
 def test_recheck_refuses_an_unknown_run_and_a_bad_top(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 'empty.sqlite'}"
+    assert run_cli("run", "--queue-only", "--db", url).returncode == 0  # run 1, no robots yet
     missing = run_cli("recheck", "7", "--db", url)
     assert missing.returncode == 2
-    assert missing.stderr.strip() == "robofarm: error: run 7: no such run"
+    assert missing.stderr.strip() == f"robofarm: error: run 7: no such run in {url}"
     zero = run_cli("recheck", "1", "--top", "0", "--db", url)
     assert zero.returncode == 2 and "--top" in zero.stderr
