@@ -22,6 +22,7 @@ ASSETS = {
     "robot.js": "text/javascript; charset=utf-8",
     "charts.js": "text/javascript; charset=utf-8",
     "util.js": "text/javascript; charset=utf-8",
+    "media.js": "text/javascript; charset=utf-8",
 }
 """The files under ``/static/``: only these names are served, so no path reaches outside.
 ``dashboard.js`` is the page's module; it imports the other scripts (relative imports,
@@ -29,7 +30,8 @@ which the CSP's ``script-src 'self'`` allows)."""
 
 POLICY = (
     "default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
-    "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
+    "img-src 'self' data:; media-src 'self'; base-uri 'none'; form-action 'none'; "
+    "frame-ancestors 'none'"
 )
 """The browser itself refuses anything from another origin and any inline script, so a
 run's name can never run as code and the page cannot come to depend on the internet."""

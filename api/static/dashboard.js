@@ -5,6 +5,7 @@
 // (SVG line charts) and util.js (the API call, element builders, formats).
 
 import { lineChart } from "./charts.js";
+import { drawStrip, thumbnail } from "./media.js";
 import { hideRobot, onRobotChange, showRobot, shownRobot } from "./robot.js";
 import { $, api, ApiError, el, int, jsonDownload, metres } from "./util.js";
 
@@ -105,7 +106,7 @@ function facts(p) {
 /** The best robots; a row opens its robot panel, its links save its genome as born and
  * learned (a click on a link only saves). */
 function renderBest(runId, robots) {
-  const none = el("tr", {}, el("td", { colspan: 6, class: "muted" }, "no robot evaluated yet"));
+  const none = el("tr", {}, el("td", { colspan: 7, class: "muted" }, "no robot evaluated yet"));
   $("best-body").replaceChildren(...(robots.length === 0 ? [none] : []), ...robots.map((r, i) => {
     const base = `run-${runId}-robot-${r.robot_id}`;
     const ids = (testid) => ({ "data-testid": testid, "data-robot-id": r.robot_id });
@@ -115,6 +116,7 @@ function renderBest(runId, robots) {
     const row = el("tr", { "data-testid": "best-row", "data-robot-id": r.robot_id, tabindex: 0,
       "aria-selected": shownRobot()?.id === r.robot_id, title: `open robot ${r.robot_id}` },
       el("td", {}, String(i + 1)),
+      el("td", { class: "thumb-cell" }, thumbnail(runId, r.robot_id, ids("best-thumb"))),
       el("td", { class: "num" }, String(r.robot_id)),
       el("td", { class: "num" }, `gen ${r.generation}`),
       el("td", { class: "num" }, metres(r.fitness)),
@@ -158,6 +160,7 @@ async function renderDetail() {
   state.detailKey = key;
   drawCharts(gens);
   renderBest(id, best);
+  drawStrip(id, (robotId) => showRobot(id, robotId)).catch(showError);
   $("detail").dataset.generations = gens.length;
   const robot = shownRobot();
   if (robot?.run === id) await showRobot(id, robot.id); // it may have survived one more

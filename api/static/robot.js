@@ -3,6 +3,7 @@
 // generations it survived, and its genome and MJCF to download.
 
 import { lineChart } from "./charts.js";
+import { showGait, stopGait } from "./media.js";
 import { $, api, el, int, jsonDownload, metres } from "./util.js";
 
 const FITNESS = "fitness (m forward)";
@@ -27,6 +28,7 @@ export async function showRobot(run, id) {
     delete panel.dataset.robotId; // set again once drawn: what a test waits for
     $("robot-title").textContent = `Robot ${id}`;
     $("robot-message").textContent = "";
+    showGait(run, id);
     shown.changed();
   }
   try {
@@ -46,6 +48,7 @@ export function hideRobot() {
   const was = shown.id !== null;
   Object.assign(shown, { run: null, id: null });
   $("robot").hidden = true;
+  stopGait();
   if (was) shown.changed();
 }
 

@@ -11,10 +11,14 @@ export class ApiError extends Error {
   }
 }
 
+/** The parsed JSON body, or an ApiError; with `raw: true` the response itself, whatever
+ * its status (media: a 202 to wait on, a 503 saying why, a file not to parse). */
 export async function api(path, options = {}) {
-  const headers = { accept: "application/json" };
-  if (options.body !== undefined) headers["content-type"] = "application/json";
-  const response = await fetch(path, { ...options, headers });
+  const { raw, ...init } = options;
+  const headers = { accept: raw ? "*/*" : "application/json" };
+  if (init.body !== undefined) headers["content-type"] = "application/json";
+  const response = await fetch(path, { ...init, headers });
+  if (raw) return response;
   const body = await response.json().catch(() => null);
   if (!response.ok) throw new ApiError(response.status, body);
   return body;

@@ -523,3 +523,45 @@ def test_it_refreshes_itself_and_keeps_the_selection(live: Live, watched: Watche
     page.evaluate("() => new Promise((done) => setTimeout(done, 0))")
     expect(page.locator("body")).to_have_attribute("data-refreshes", "1")
     watched.check()
+
+
+@pytest.mark.browser
+def test_the_best_robots_show_their_bodies_and_the_panel_plays_the_gait(
+    live: Live, watched: Watched
+) -> None:
+    """Real pictures from the server: the thumbnails load (320 pixels wide, the app's
+    default still), the strip has one robot per generation, and the robot panel's video
+    element plays the real MP4 after the 202s."""
+    from playwright.sync_api import expect
+
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=0")
+    _select(page, live.run_id)
+    best = live.get(f"/runs/{live.run_id}/best", limit=BEST_LIMIT)
+    thumbs = page.get_by_test_id("best-thumb")
+    expect(thumbs).to_have_count(len(best))
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('[data-testid=best-thumb]')]"
+        ".every((img) => img.complete && img.naturalWidth === 320)",
+        timeout=120_000,
+    )
+    robots = live.get(f"/runs/{live.run_id}/robots", limit=1000)
+    generations = sorted({r["generation"] for r in robots if r["status"] == "done"})
+    strip = page.get_by_test_id("strip-item")
+    expect(strip).to_have_count(len(generations))
+    assert [strip.nth(i).get_attribute("data-generation") for i in range(len(generations))] == [
+        str(g) for g in generations
+    ]
+    expect(page.get_by_test_id("media-message")).to_have_count(0)
+
+    page.get_by_test_id("best-row").first.click()
+    _panel(page, best[0]["robot_id"])
+    page.wait_for_function(
+        "() => { const v = document.querySelector('[data-testid=robot-video]');"
+        " return v.dataset.ready === 'true' && v.readyState >= 2 && !v.paused"
+        " && v.currentTime > 0 && v.videoWidth === 320; }",
+        timeout=180_000,
+    )
+    expect(page.get_by_test_id("robot-video")).to_be_visible()
+    assert any(u.endswith(f"/robots/{best[0]['robot_id']}/video.mp4") for u in watched.requests)
+    watched.check()
