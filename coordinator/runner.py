@@ -36,7 +36,15 @@ from robofarm.worker.task import TaskRequest, TaskResult
 
 @dataclass(frozen=True, slots=True)
 class Progress:
-    """What a progress bar or the API shows while a run goes on."""
+    """What a progress bar or a log shows while a run goes on.
+
+    Everything counts the whole run, what was recorded before a resume included: a bar
+    that wants the rate of this process alone takes the first report's ``evaluations`` as
+    its start. ``robots_done`` of ``robots_total`` are the current generation's robots
+    with a result, ``run_robots_done`` of ``run_robots_total`` the whole run's.
+    ``generation_done`` is set on the one report of a generation whose population and
+    statistics are recorded (a log line per generation prints those).
+    """
 
     run_id: int
     generation: int
@@ -48,6 +56,9 @@ class Progress:
     best_so_far: float | None
     diversity: float | None
     diversity_paper: float | None
+    run_robots_done: int = 0
+    run_robots_total: int = 0
+    generation_done: bool = False
 
 
 ProgressCallback = Callable[[Progress], None]
@@ -265,7 +276,10 @@ class Coordinator:
             for r in rows
             if r.status == "pending"
         ]
-        best = state.best_so_far if state is not None else None
+        # The best so far includes this generation's robots recorded before a resume.
+        recorded = [r.fitness for r in rows if r.status != "pending" and r.fitness is not None]
+        known = ([state.best_so_far] if state is not None else []) + recorded
+        best = max(known) if known else None
         self._report(run_id, evolution, generation, done, len(individuals), best)
         writer = _ResultWriter(self._tx, run_id)
         dispatched = False
@@ -321,13 +335,16 @@ class Coordinator:
         genomes = [i.genome for i in state.population]
         future = self._diversity_pool.submit(population_diversity, genomes)
         future.add_done_callback(partial(self._store_diversity, run_id, state.generation))
+        config = evolution.config
+        evaluated = config.population_size if state.generation == 0 else config.offspring_size
         self._report(
             run_id,
             evolution,
             state.generation,
-            len(state.population),
-            len(state.population),
+            evaluated,  # the generation's robots: with P != O not its population's size
+            evaluated,
             state.best_so_far,
+            generation_done=True,
         )
 
     def _store_diversity(self, run_id: int, generation: int, future: Future[Diversity]) -> None:
@@ -360,12 +377,15 @@ class Coordinator:
         done: int,
         total: int,
         best: float | None,
+        *,
+        generation_done: bool = False,
     ) -> None:
         if self.progress is None:
             return
         config = evolution.config
         used = config.evaluations_after(generation - 1) if generation > 0 else 0
         used += done * config.learning_budget
+        before = config.population_size + (generation - 1) * config.offspring_size
         latest = max(self._diversity) if self._diversity else None
         self.progress(
             Progress(
@@ -379,6 +399,10 @@ class Coordinator:
                 best_so_far=best,
                 diversity=self._diversity[latest].zss if latest is not None else None,
                 diversity_paper=self._diversity[latest].paper if latest is not None else None,
+                run_robots_done=(before if generation > 0 else 0) + done,
+                run_robots_total=config.population_size
+                + config.last_generation * config.offspring_size,
+                generation_done=generation_done,
             )
         )
 

@@ -7,7 +7,7 @@ import sys
 import threading
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from typing import Any
+from typing import Any, TextIO
 
 from tqdm import tqdm
 
@@ -18,35 +18,59 @@ from robofarm.coordinator.runner import Coordinator, Progress
 
 
 class ProgressBar:
-    """A tqdm bar over function evaluations, with generation, best and diversity beside it."""
+    """A tqdm bar over function evaluations, with generation, best and diversity beside it.
 
-    def __init__(self, *, enabled: bool) -> None:
+    The bar starts where the run stands at its first report (tqdm's ``initial``): after a
+    resume the evaluations recorded before the stop are done already, not done now, so
+    the rate and the time left count only what this process evaluates. Counts are whole
+    numbers (tqdm's unit scaling, kept for the rate, would print 5 as ``5.00``).
+    ``position`` is the bar's line when several runs are shown at once.
+    """
+
+    BAR_FORMAT = "{l_bar}{bar}| {n:,}/{total:,} [{elapsed}<{remaining}, {rate_fmt}{postfix}]"
+
+    def __init__(
+        self, *, enabled: bool, position: int | None = None, file: TextIO | None = None
+    ) -> None:
         self._bar: tqdm[Any] | None = None
         self._enabled = enabled
+        self._position = position
+        self._file = file
 
     def __call__(self, progress: Progress) -> None:
         if not self._enabled:
             return
-        if self._bar is None:
-            self._bar = tqdm(
-                total=progress.max_evaluations,
-                unit="eval",
-                unit_scale=True,
-                desc=f"run {progress.run_id}",
-                file=sys.stderr,
-                dynamic_ncols=True,
-            )
-        self._bar.n = progress.evaluations
         best = "-" if progress.best_so_far is None else f"{progress.best_so_far:.3f}"
         ted = "-" if progress.diversity is None else f"{progress.diversity:.2f}"
         paper = "-" if progress.diversity_paper is None else f"{progress.diversity_paper:.2f}"
-        self._bar.set_postfix_str(
+        postfix = (
             f"gen {progress.generation}/{progress.last_generation} "
             f"robots {progress.robots_done}/{progress.robots_total} best {best} "
-            f"TED {ted} paper TED {paper}",
-            refresh=False,
+            f"TED {ted} paper TED {paper}"
         )
+        if self._bar is None:
+            self._bar = tqdm(
+                total=progress.max_evaluations,
+                initial=progress.evaluations,
+                unit="eval",
+                unit_scale=True,
+                bar_format=self.BAR_FORMAT,
+                desc=f"run {progress.run_id}",
+                postfix=postfix,
+                file=self._file if self._file is not None else sys.stderr,
+                dynamic_ncols=True,
+                position=self._position,
+                leave=self._position in (None, 0),
+            )
+        self._bar.set_postfix_str(postfix, refresh=False)
+        done = progress.evaluations - self._bar.n
+        if done > 0:
+            self._bar.update(done)  # tqdm's rate and time left see only these
         self._bar.refresh()
+
+    @property
+    def position(self) -> int | None:
+        return self._position
 
     def close(self) -> None:
         if self._bar is not None:

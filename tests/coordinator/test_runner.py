@@ -122,6 +122,31 @@ def test_every_robot_has_one_sample_per_evaluation_even_without_hinges(sqlite_ur
     assert _dump(sessions, again) == dump
 
 
+def test_progress_reports_count_the_whole_run_and_mark_each_generation_once(
+    sqlite_url: str,
+) -> None:
+    """4 robots in generation 0, then 2 offspring per generation: the report closing a
+    generation counts its offspring, not its population of 4 (the count went back)."""
+    from robofarm.coordinator.runner import Progress
+
+    sessions = _sessions(sqlite_url)
+    run_id = _new_run(sessions, offspring_size=2, generations=3)
+    seen: list[Progress] = []
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), progress=seen.append).run(run_id)
+    evaluations = [p.evaluations for p in seen]
+    assert evaluations == sorted(evaluations) and evaluations[-1] == seen[-1].max_evaluations
+    closing = [p for p in seen if p.generation_done]
+    assert [p.generation for p in closing] == [0, 1, 2, 3]
+    assert [p.evaluations for p in closing] == [8, 12, 16, 20]
+    assert [(p.run_robots_done, p.run_robots_total) for p in closing] == [
+        (4, 10),
+        (6, 10),
+        (8, 10),
+        (10, 10),
+    ]
+    assert [p.run_robots_done for p in seen] == sorted(p.run_robots_done for p in seen)
+
+
 def test_same_seed_same_database_whatever_the_result_order(sqlite_url: str) -> None:
     sessions = _sessions(sqlite_url)
     first = _new_run(sessions, seed=11)

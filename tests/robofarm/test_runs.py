@@ -1,7 +1,10 @@
-"""``serve_runs``, the loop behind ``robofarm coordinator`` and ``robofarm serve``."""
+"""``serve_runs``, the loop behind ``robofarm coordinator`` and ``robofarm serve``, and the
+progress shown while runs are driven."""
 
 from __future__ import annotations
 
+import io
+import re
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -11,7 +14,8 @@ import pytest
 
 from robofarm import db
 from robofarm.coordinator.dispatch import LocalDispatcher
-from robofarm.runs import serve_runs
+from robofarm.coordinator.runner import Progress
+from robofarm.runs import ProgressBar, serve_runs
 from robofarm.worker.task import TaskRequest, TaskResult
 
 
@@ -119,3 +123,84 @@ def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path:
             assert second.started_at < first.finished_at
             assert first.started_at < second.finished_at
     assert dumps["serial"] == dumps["concurrent"]
+
+
+def _progress(evaluations: int, *, total: int, best: float | None = 1.234) -> Progress:
+    return Progress(
+        run_id=3,
+        generation=12,
+        last_generation=166,
+        robots_done=1,
+        robots_total=200,
+        evaluations=evaluations,
+        max_evaluations=total,
+        best_so_far=best,
+        diversity=None,
+        diversity_paper=None,
+    )
+
+
+def _frames(text: str) -> list[str]:
+    """Each state tqdm drew, in order (it redraws a line after a carriage return)."""
+    return [f.strip() for f in text.replace("\n", "\r").split("\r") if f.strip()]
+
+
+def _rate(frame: str) -> float:
+    """The evaluations per second a frame shows (``12.3eval/s``, ``1.66Meval/s``)."""
+    found = re.search(r"([\d.]+)([kMG]?)eval/s", frame)
+    assert found is not None, frame
+    return float(found[1]) * {"": 1, "k": 1e3, "M": 1e6, "G": 1e9}[found[2]]
+
+
+def test_the_bar_counts_whole_evaluations_and_rates_only_those_of_this_process() -> None:
+    out = io.StringIO()
+    bar = ProgressBar(enabled=True, file=out)
+    bar(_progress(500_000, total=1_002_000))  # resumed half-way
+    time.sleep(0.25)
+    bar(_progress(500_010, total=1_002_000))
+    bar.close()
+    frames = _frames(out.getvalue())
+    assert "500,000/1,002,000" in frames[0] and "500,010/1,002,000" in frames[-1]
+    assert "best 1.234" in frames[-1]
+    assert _rate(frames[-1]) < 100  # 10 evaluations in 0.25 s, not 500,010
+    small = io.StringIO()
+    bar = ProgressBar(enabled=True, file=small)
+    bar(_progress(0, total=300, best=None))
+    bar(_progress(5, total=300))
+    bar.close()
+    assert "| 5/300 [" in _frames(small.getvalue())[-1]
+
+
+def test_after_a_resume_the_bar_starts_where_the_run_stood_with_its_best(
+    sqlite_url: str,
+) -> None:
+    """A coordinator dies after 6 results (generation 0 and two of generation 1); the bar of
+    the one resuming starts at their 12 evaluations with the best of all 6 robots."""
+    from robofarm.coordinator.config import build_config
+    from robofarm.coordinator.runner import Coordinator
+    from tests.conftest import TINY, Crash, CrashingDispatcher
+
+    engine = db.make_engine(sqlite_url)
+    db.migrate(engine)
+    sessions = db.session_factory(engine)
+    config = build_config(preset="quick", overrides={**TINY, "seed": 4})
+    with sessions() as session:
+        run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=4)
+        session.commit()
+    with pytest.raises(Crash):
+        Coordinator(sessions=sessions, dispatcher=CrashingDispatcher(6)).run(run_id)
+    with sessions() as session:
+        recorded = [r for g in (0, 1) for r in db.robots_of_generation(session, run_id, g)]
+    fitness = [r.fitness for r in recorded if r.status == "done" and r.fitness is not None]
+    assert len(fitness) == 6
+    out = io.StringIO()
+    bar = ProgressBar(enabled=True, file=out)
+    Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), progress=bar).run(run_id)
+    bar.close()
+    engine.dispose()
+    frames = _frames(out.getvalue())
+    assert "| 12/24 [" in frames[0] and "robots 2/4" in frames[0]
+    assert f"best {max(fitness):.3f}" in frames[0]
+    assert "| 24/24 [" in frames[-1]
+    assert "?eval/s" in frames[0]  # nothing evaluated by this process yet
+    assert not any(re.search(r"\d\.\d+/", f) for f in frames)  # no 12.0/24.0
