@@ -3,7 +3,9 @@
 Everything is computed in memory before the first file is written, so bad input or an
 unreadable database leaves the directory as it was. A directory that already holds
 anything is refused unless ``force`` is given; even then only the report's own files are
-written over, so nothing else a user keeps there is ever lost.
+written over, so nothing else a user keeps there is ever lost. The robots figure
+(``analysis.robots``) is drawn too where OpenGL allows; where it does not, the report is
+written without it and ``WrittenReport.robots_note`` says why.
 """
 
 from __future__ import annotations
@@ -48,6 +50,10 @@ class WrittenReport:
     runs: int
     conditions: int
     in_progress: tuple[int, ...]
+    robots: Path | None = None
+    """The robots figure (``robots.png``), or None where it could not be drawn ..."""
+    robots_note: str | None = None
+    """... and then why."""
 
 
 def build_report(dataset: Dataset) -> tuple[tuple[Condition, ...], dict[str, str]]:
@@ -74,12 +80,15 @@ def _check_out(out: Path, *, force: bool) -> None:
         )
 
 
-def _write(path: Path, text: str) -> None:
+def _write(path: Path, text: str | bytes) -> None:
     """Whole file or nothing: a killed report never leaves a truncated figure behind."""
     temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
-        with open(temporary, "w", encoding="utf-8", newline="") as stream:
-            stream.write(text)
+        if isinstance(text, bytes):
+            temporary.write_bytes(text)
+        else:
+            with open(temporary, "w", encoding="utf-8", newline="") as stream:
+                stream.write(text)
         os.replace(temporary, path)
     finally:
         temporary.unlink(missing_ok=True)
@@ -91,14 +100,17 @@ def write_report(
     out: Path | str = DEFAULT_OUT,
     run_ids: Sequence[int] | None = None,
     force: bool = False,
+    robots: bool = True,
 ) -> WrittenReport:
     """Read the runs (all, or ``run_ids``) from the database at ``url`` and write the
-    report into ``out``. Bad input raises ``ValueError`` naming ``--db``, ``--runs`` or
-    ``--out``, before anything is written."""
+    report into ``out``, with the robots figure unless ``robots`` is False. Bad input
+    raises ``ValueError`` naming ``--db``, ``--runs`` or ``--out``, before anything is
+    written."""
     target = Path(out)
     _check_out(target, force=force)
     dataset = load_dataset(url, run_ids=run_ids)
     conditions, files = build_report(dataset)
+    figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
     try:
         target.mkdir(parents=True, exist_ok=True)
@@ -109,10 +121,33 @@ def write_report(
         path = target / name
         _write(path, text)
         written.append(path)
+    from robofarm.analysis.robots import ROBOTS_FILE
+
+    robots_path = target / ROBOTS_FILE
+    if figure is not None:
+        _write(robots_path, figure)
+    else:
+        robots_path.unlink(missing_ok=True)  # ours, from an earlier report: now stale
     return WrittenReport(
         out=target,
         files=tuple(written),
         runs=len(dataset.runs),
         conditions=len(conditions),
         in_progress=tuple(run.id for run in dataset.runs if run.in_progress),
+        robots=robots_path if figure is not None else None,
+        robots_note=note,
     )
+
+
+def _robots(
+    url: str | URL | None, conditions: Sequence[Condition]
+) -> tuple[bytes | None, str | None]:
+    """The robots figure's PNG, or why it cannot be drawn here. Imported only now: the
+    rest of the report needs no MuJoCo."""
+    from robofarm.analysis.robots import pick_robots, robots_figure
+    from robofarm.worker.render import RenderError
+
+    try:
+        return robots_figure(conditions, pick_robots(url, conditions)), None
+    except RenderError as error:
+        return None, str(error)

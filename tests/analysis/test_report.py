@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from robofarm.analysis import REPORT_FILES, write_report
+from robofarm.analysis.robots import ROBOTS_FILE
 from robofarm.cli import main
 from tests.analysis.conftest import LABELS, build_study
 from tests.conftest import run_cli
@@ -35,7 +36,8 @@ def test_a_report_writes_every_file_and_says_where(study_url: str, tmp_path: Pat
     assert sorted(p.name for p in written.files) == sorted(REPORT_FILES)
     assert (written.runs, written.conditions, written.in_progress) == (4, 2, ())
     files = _files(out)
-    assert sorted(files) == sorted(REPORT_FILES)
+    assert sorted(files) == sorted([*REPORT_FILES, ROBOTS_FILE])
+    assert written.robots == out / ROBOTS_FILE and written.robots_note is None
     assert {"diversity_generations.svg", "diversity_paper_generations.svg"} <= set(files)
     for name in (
         "fitness_generations.svg",
@@ -92,7 +94,7 @@ def test_a_non_empty_directory_is_kept_unless_forced(study_url: str, tmp_path: P
     assert _files(out) == {"notes.txt": b"my notes"}
     write_report(url=study_url, out=out, force=True)
     assert (out / "notes.txt").read_text() == "my notes"
-    assert sorted(_files(out)) == sorted([*REPORT_FILES, "notes.txt"])
+    assert sorted(_files(out)) == sorted([*REPORT_FILES, ROBOTS_FILE, "notes.txt"])
     write_report(url=study_url, out=out, force=True)  # and again over its own files
 
 
@@ -126,7 +128,7 @@ def test_the_installed_command_writes_a_report(study_url: str, tmp_path: Path) -
     assert done.returncode == 0, done.stderr
     assert done.stdout == (
         f"wrote {tmp_path / 'r' / 'summary.md'}, generations.csv and 6 figures: "
-        "4 runs in 2 conditions\n"
+        "4 runs in 2 conditions; the best robots at 0, 10 and 100 % of the search in robots.png\n"
     )
 
 
