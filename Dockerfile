@@ -10,19 +10,23 @@ ENV PYTHONUNBUFFERED=1 \
     OPENBLAS_NUM_THREADS=1 \
     MKL_NUM_THREADS=1 \
     # The native collision filter (worker/collision.py), compiled into the image below.
-    ROBOFARM_CACHE_DIR=/opt/robofarm/cache
+    ROBOFARM_CACHE_DIR=/opt/robofarm/cache \
+    # Pictures and videos of robots, headless: MuJoCo's renderer on Mesa's EGL (CPU).
+    MUJOCO_GL=egl
 
 # A C compiler for the native height-field collision filter: without it simulations give
-# the same results about 1.5x slower (worker/collision.py).
+# the same results about 1.5x slower (worker/collision.py). EGL and Mesa's software driver
+# for `robofarm render` and the API's image.png and video.mp4 (worker/render.py).
 RUN apt-get update \
     && apt-get install -y --no-install-recommends gcc libc6-dev \
+       libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/robofarm
 # Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest.
 COPY pyproject.toml README.md ./
 RUN mkdir robofarm && touch robofarm/__init__.py \
-    && pip install . \
+    && pip install ".[render]" \
     && pip uninstall -y robofarm
 COPY robot ./robot
 COPY worker ./worker
@@ -33,7 +37,8 @@ COPY analysis ./analysis
 # robofarm/ holds the import namespace: symbolic links to the folders above (robofarm.db is db/).
 COPY robofarm ./robofarm
 RUN pip install --no-deps . && rm -rf /opt/robofarm/build \
-    && python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"
+    && python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)" \
+    && python -c "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 32, 32).render(); print('EGL renders')"
 
 # Ray keeps its sessions and logs under /tmp/ray; runs and their SQLite files (if any) in /data.
 RUN useradd --create-home --uid 1000 robofarm && mkdir /data && chown robofarm /data
