@@ -397,10 +397,16 @@ def _print_summary(summary: dict[str, object], *, json_output: bool) -> None:
 
 
 def cmd_coordinator(args: argparse.Namespace) -> int:
+    """Drive runs, showing each: a bar per run on a terminal, else (a log, CI) a line per
+    generation, so that a coordinator never stays silent for the minutes a run takes."""
+    from tqdm import tqdm
+
     from robofarm.runs import serve_runs
 
+    bars = sys.stderr.isatty() and not args.json
+
     def log(message: str) -> None:
-        sys.stderr.write(f"robofarm coordinator: {message}\n")
+        tqdm.write(f"robofarm coordinator: {message}", file=sys.stderr)  # above any bars
 
     finished = serve_runs(
         _sessions(args.db, create=True),
@@ -411,6 +417,7 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
         lease_ttl=args.lease_ttl,
         log=log,
         concurrent_runs=args.concurrent_runs,
+        progress="bars" if bars else "lines",
     )
     if args.json:
         _print_json({"finished_runs": finished})
@@ -519,11 +526,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     )
     if report.in_progress:
         line += f" (still in progress: {format_run_ids(report.in_progress)})"
-    if report.robots is not None:
-        line += f"; the best robots at 0, 10 and 100 % of the search in {report.robots.name}"
     print(line)
-    if report.robots_note is not None:
-        sys.stderr.write(f"robofarm report: robots.png not drawn: {report.robots_note}\n")
     return 0
 
 

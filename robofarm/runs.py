@@ -5,16 +5,18 @@ from __future__ import annotations
 
 import sys
 import threading
-from collections.abc import Callable
+import time
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
-from typing import Any, TextIO
+from contextlib import contextmanager
+from typing import Any, Literal, TextIO
 
 from tqdm import tqdm
 
 from robofarm import db
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import LeaseError
-from robofarm.coordinator.runner import Coordinator, Progress
+from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
 
 
 class ProgressBar:
@@ -75,6 +77,70 @@ class ProgressBar:
     def close(self) -> None:
         if self._bar is not None:
             self._bar.close()
+
+
+class GenerationLog:
+    """A line per generation of a run, for where a bar cannot redraw (a log file, CI):
+    the generation of how many, the run's robots evaluated of all it will have, the best
+    so far, and the time since this process took the run on. Generations recorded before
+    a resume were logged by the process that recorded them."""
+
+    def __init__(self, log: Callable[[str], None]) -> None:
+        self._log = log
+        self._started = time.monotonic()
+
+    def __call__(self, progress: Progress) -> None:
+        if not progress.generation_done:
+            return
+        best = "-" if progress.best_so_far is None else f"{progress.best_so_far:.3f}"
+        elapsed = round(time.monotonic() - self._started)
+        hours, rest = divmod(elapsed, 3600)
+        self._log(
+            f"run {progress.run_id}: generation {progress.generation}/"
+            f"{progress.last_generation}, {progress.run_robots_done:,}/"
+            f"{progress.run_robots_total:,} robots, best {best} "
+            f"(elapsed {hours}:{rest // 60:02d}:{rest % 60:02d})"
+        )
+
+    def close(self) -> None:
+        return None
+
+
+ShownProgress = Literal["bars", "lines"]
+"""How ``serve_runs`` shows each run it drives: a bar (a terminal) or a log line a generation."""
+
+
+class _RunProgress:
+    """The progress of each run a coordinator drives, shown as ``kind`` says (or not at all).
+
+    Bars of runs driven at once each take a line of their own, the lowest free one, and
+    give it back when their run ends, so a coordinator that drives one run after another
+    keeps reusing the first."""
+
+    def __init__(self, kind: ShownProgress | None, log: Callable[[str], None]) -> None:
+        self._kind = kind
+        self._log = log
+        self._lines: set[int] = set()
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def of_run(self) -> Iterator[ProgressCallback | None]:
+        if self._kind is None:
+            yield None
+            return
+        if self._kind == "lines":
+            yield GenerationLog(self._log)
+            return
+        with self._lock:
+            line = min(set(range(len(self._lines) + 1)) - self._lines)
+            self._lines.add(line)
+        bar = ProgressBar(enabled=True, position=line)
+        try:
+            yield bar
+        finally:
+            bar.close()
+            with self._lock:
+                self._lines.discard(line)
 
 
 def make_dispatcher(*, local: bool, ray_address: str | None) -> Dispatcher:
@@ -141,6 +207,7 @@ def serve_runs(
     stop: threading.Event | None = None,
     dispatcher: Dispatcher | None = None,
     concurrent_runs: int = 1,
+    progress: ShownProgress | None = None,
 ) -> int:
     """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
 
@@ -152,10 +219,13 @@ def serve_runs(
     ``ray.init`` belongs there; by default one is made from ``local``/``ray_address``.
     With ``concurrent_runs`` > 1 it drives that many runs at once on one farm, their tasks
     sharing the farm's CPUs (``CpuSlots``): the CPUs one run leaves idle at its generational
-    barrier go to the others. Returns how many runs it drove to their end.
+    barrier go to the others. ``progress`` shows each run driven: a bar each (``bars``,
+    for a terminal) or a ``log`` line a generation (``lines``). Returns how many runs it
+    drove to their end.
     """
     if concurrent_runs < 1:
         raise ValueError(f"concurrent_runs: must be >= 1, got {concurrent_runs}")
+    shown = _RunProgress(progress, log)
     own = dispatcher is None
     farm = (
         make_dispatcher(local=local, ray_address=ray_address) if dispatcher is None else dispatcher
@@ -173,6 +243,7 @@ def serve_runs(
                 lease_ttl=lease_ttl,
                 log=log,
                 halt=halt,
+                shown=shown,
             )
         while not halt.is_set():
             with sessions() as session:
@@ -182,7 +253,13 @@ def serve_runs(
                     break
                 log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
                 finished += _drive_one(
-                    sessions, run.id, dispatcher=farm, lease_ttl=lease_ttl, stop=stop, log=log
+                    sessions,
+                    run.id,
+                    dispatcher=farm,
+                    lease_ttl=lease_ttl,
+                    stop=stop,
+                    log=log,
+                    shown=shown,
                 )
             if once and not candidates:
                 return finished
@@ -202,14 +279,20 @@ def _drive_one(
     lease_ttl: float,
     stop: threading.Event | None,
     log: Callable[[str], None],
+    shown: _RunProgress,
 ) -> bool:
     """Drive one claimable run to its end; False if another coordinator has it, it was
     cancelled, or ``stop`` ended it (each is logged, none is an error here)."""
-    coordinator = Coordinator(
-        sessions=sessions, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=stop
-    )
     try:
-        state = coordinator.run(run_id)
+        with shown.of_run() as progress:
+            coordinator = Coordinator(
+                sessions=sessions,
+                dispatcher=dispatcher,
+                lease_ttl=lease_ttl,
+                stop=stop,
+                progress=progress,
+            )
+            state = coordinator.run(run_id)
     except LeaseError as error:  # taken by another coordinator, cancelled, stopped
         log(str(error))
         return False
@@ -227,6 +310,7 @@ def _serve_concurrently(
     lease_ttl: float,
     log: Callable[[str], None],
     halt: threading.Event,
+    shown: _RunProgress,
 ) -> int:
     """``serve_runs`` with up to ``runs`` runs driven at once, one thread each."""
     active: dict[int, Future[bool]] = {}
@@ -236,7 +320,13 @@ def _serve_concurrently(
         dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
         try:
             return _drive_one(
-                sessions, run_id, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=halt, log=log
+                sessions,
+                run_id,
+                dispatcher=dispatcher,
+                lease_ttl=lease_ttl,
+                stop=halt,
+                log=log,
+                shown=shown,
             )
         finally:
             dispatcher.close()

@@ -204,3 +204,39 @@ def test_after_a_resume_the_bar_starts_where_the_run_stood_with_its_best(
     assert "| 24/24 [" in frames[-1]
     assert "?eval/s" in frames[0]  # nothing evaluated by this process yet
     assert not any(re.search(r"\d\.\d+/", f) for f in frames)  # no 12.0/24.0
+
+
+def test_a_coordinator_off_a_terminal_logs_a_line_per_generation_of_each_run(
+    tmp_path: Path,
+) -> None:
+    from tests.conftest import TINY, run_cli
+
+    url = f"sqlite:///{tmp_path / 'a.sqlite'}"
+    sets = [f"--set={k}={'null' if v is None else v}" for k, v in TINY.items()]
+    for seed in (1, 2):
+        queued = run_cli("run", "--queue-only", "--seed", str(seed), "--db", url, *sets)
+        assert queued.returncode == 0, queued.stderr
+    out = run_cli("coordinator", "--local", "--once", "--db", url)
+    assert out.returncode == 0, out.stderr
+    for run_id in (1, 2):
+        for generation in range(3):
+            line = (
+                rf"^robofarm coordinator: run {run_id}: generation {generation}/2, "
+                rf"{4 + 4 * generation}/12 robots, best -?\d+\.\d{{3}} "
+                r"\(elapsed \d+:\d\d:\d\d\)$"
+            )
+            assert len(re.findall(line, out.stderr, flags=re.MULTILINE)) == 1, out.stderr
+    assert "\r" not in out.stderr and "eval/s" not in out.stderr  # no bar in a log
+
+
+def test_bars_of_runs_driven_at_once_each_take_a_line_of_their_own() -> None:
+    from robofarm.runs import _RunProgress
+
+    shown = _RunProgress("bars", lambda _: None)
+    with shown.of_run() as first, shown.of_run() as second:
+        assert isinstance(first, ProgressBar) and isinstance(second, ProgressBar)
+        assert (first.position, second.position) == (0, 1)
+        with shown.of_run() as third:
+            assert isinstance(third, ProgressBar) and third.position == 2
+    with shown.of_run() as again:
+        assert isinstance(again, ProgressBar) and again.position == 0
