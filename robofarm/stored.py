@@ -50,15 +50,10 @@ def load_stored(url: str | None, run_id: int, robot_id: int) -> tuple[StoredTria
     """Robot ``robot_id`` of run ``run_id`` in the database at ``url``, with its recorded
     fitness; ``ValueError`` naming ``--db``, ``--run`` or ``--robot`` when it is not there
     (a SQLite path that does not exist is refused, not created empty)."""
-    from pathlib import Path
-
     from robofarm import db
+    from robofarm.dbname import require_existing
 
-    parsed = db.parse_url(url)
-    path = parsed.database
-    sqlite_file = parsed.get_backend_name() == "sqlite" and path and path != ":memory:"
-    if sqlite_file and "uri" not in parsed.query and not Path(str(path)).is_file():
-        raise ValueError(f"--db: {path}: no such file")
+    parsed = require_existing(url)
     engine = db.make_engine(url)
     try:
         db.migrate(engine)

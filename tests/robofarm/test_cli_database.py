@@ -100,7 +100,14 @@ def test_a_rejected_config_loads_nothing_heavy_and_touches_no_database(workdir: 
 
 @pytest.mark.parametrize(
     "command",
-    [("runs",), ("resume", "1"), ("cancel", "1"), ("recheck", "1"), ("report", "--out", "r")],
+    [
+        ("runs",),
+        ("resume", "1"),
+        ("cancel", "1"),
+        ("recheck", "1"),
+        ("report", "--out", "r"),
+        ("render", "--run", "1", "--robot", "0"),
+    ],
     ids=lambda command: command[0],
 )
 def test_a_read_command_never_creates_a_database(workdir: Path, command: tuple[str, ...]) -> None:
@@ -115,7 +122,8 @@ def test_a_read_command_never_creates_a_database(workdir: Path, command: tuple[s
     assert default.stderr == (
         "robofarm: error: --db: robofarm.sqlite: no such file (`robofarm run` creates a database)\n"
     )
-    assert given.heavy == default.heavy == []
+    drawn = ["mujoco"] if command[0] == "render" else []  # render draws with MuJoCo
+    assert given.heavy == default.heavy == drawn
     assert list(workdir.iterdir()) == []  # no database, no -wal, no -shm, no report
 
 
@@ -218,6 +226,9 @@ def test_every_command_that_misses_a_run_names_the_database(workdir: Path) -> No
     report = probe(workdir, "report", "--runs", "9", "--db", url)
     assert report.returncode == 2
     assert report.stderr == f"robofarm: error: --runs: no run 9 in {url}\n"
+    render = probe(workdir, "render", "--run", "9", "--robot", "0", "--db", url)
+    assert render.returncode == 2
+    assert render.stderr == f"robofarm: error: --run: run 9: no such run in {url}\n"
 
 
 def test_serve_without_a_coordinator_names_the_one_to_start(tmp_path: Path) -> None:
