@@ -127,3 +127,51 @@ def test_view_without_a_display_is_one_line(genome_file: Path) -> None:
     assert out.returncode == 2
     lines = out.stderr.strip().splitlines()
     assert len(lines) == 1 and "needs a display" in lines[0] and "--video" in lines[0]
+
+
+def test_view_drives_the_viewer_with_the_evaluating_simulator(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Without a display here, MuJoCo's viewer is replaced by one that records its syncs:
+    a whole trial runs (its fitness is evaluate's), then the window 'closes' mid-trial."""
+    import mujoco.viewer
+
+    from robofarm import view as view_module
+    from robofarm.worker.presets import FAST
+    from robofarm.worker.simulation import evaluate_genome
+
+    preset = FAST.with_duration(0.5)
+    frames = len(range(round(0.5 * view_module.FPS) + 1))
+
+    class Viewer:
+        def __init__(self) -> None:
+            self.syncs: list[float] = []
+
+        def __enter__(self) -> Viewer:
+            return self
+
+        def __exit__(self, *exc: object) -> None:
+            pass
+
+        def is_running(self) -> bool:
+            return len(self.syncs) < frames + 5  # closed early in the second trial
+
+        def sync(self) -> None:
+            self.syncs.append(self.data.time)
+
+    fake = Viewer()
+
+    def launch(model: object, data: object) -> Viewer:
+        fake.data = data  # type: ignore[attr-defined]
+        return fake
+
+    monkeypatch.setattr(view_module, "has_display", lambda: True)
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", launch)
+    params = (0.9, 0.1, 0.7, 0.6)
+    trials = view_module.view_command(GENOME, params=params, preset=preset)
+    assert (
+        len(trials) == 1
+        and trials[0].fitness == evaluate_genome(GENOME, preset, params=params).fitness
+    )
+    assert len(fake.syncs) == frames + 5
+    assert fake.syncs[:frames] == sorted(fake.syncs[:frames]) and fake.syncs[frames] == 0.0
