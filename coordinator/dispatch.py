@@ -7,6 +7,7 @@ each one the moment it arrives, and determinism never depends on that order.
 from __future__ import annotations
 
 import os
+import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any, Protocol
@@ -93,6 +94,17 @@ class CpuSlots:
             return self._used
 
 
+def _restore_sigterm(handler: object) -> None:
+    """Put back a SIGTERM handler the caller had installed (``robofarm.stopping``'s, a
+    clean stop) in place of the one ``ray.init`` sets, which exits at once (``sys.exit``);
+    putting a handler in from Python also takes SIGTERM from Ray's C++ failure handler,
+    which prints a stack dump for it as for a crash. Without a handler of the caller's
+    (the default action) Ray's stays."""
+    if not callable(handler) or threading.current_thread() is not threading.main_thread():
+        return
+    signal.signal(signal.SIGTERM, handler)
+
+
 class RayDispatcher:
     """Ray tasks, one CPU each, a bounded number in flight, streamed with ``ray.wait``.
 
@@ -127,6 +139,7 @@ class RayDispatcher:
         if not ray.is_initialized():
             # Before ray.init: the processes it starts inherit this environment.
             apply_cluster_env(os.environ)
+            caller_sigterm = signal.getsignal(signal.SIGTERM)
             address = address or os.environ.get("RAY_ADDRESS") or None
             runtime_env = {"env_vars": SINGLE_THREAD_ENV}
             if address is None:
@@ -156,6 +169,7 @@ class RayDispatcher:
                 except ConnectionError as error:
                     raise FarmError(f"ray cluster at {address}: cannot connect ({error})") from None
             self._owns_cluster = True
+            _restore_sigterm(caller_sigterm)
         self._max_retries = max_retries
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
         self._in_flight_per_cpu = in_flight_per_cpu

@@ -10,6 +10,7 @@ import argparse
 import json
 import os
 import shlex
+import signal
 import sys
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
@@ -21,6 +22,7 @@ from sqlalchemy.exc import OperationalError
 
 from robofarm import robot
 from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
+from robofarm.stopping import Stopped, received
 
 if TYPE_CHECKING:
     from robofarm.db import RunRow, SessionFactory
@@ -846,6 +848,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stopped_text(stop: Stopped, args: argparse.Namespace) -> str:
+    """The one line a stop by a signal ends with: the signal, and how to carry on the runs
+    it left (each lease is released, so at once), with the ``--db`` and farm flags given."""
+    from robofarm.dbname import db_option
+
+    line = f"robofarm: stopped by {stop.name}"
+    flags = db_option(args.db) + _farm_options(args)
+    if len(stop.runs) == 1:
+        line += f"; run {stop.runs[0]} is resumable: `robofarm resume {stop.runs[0]}{flags}`"
+    elif stop.runs:
+        ids = ", ".join(str(run) for run in stop.runs)
+        line += f"; runs {ids} are resumable: `robofarm coordinator{flags}`"
+    return line
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -864,9 +881,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (LeaseError, FarmError) as error:  # a state of the run or the farm, not a bug
         sys.stderr.write(f"robofarm: error: {error}\n")
         return 1
+    except Stopped as stop:  # SIGINT or SIGTERM while driving: leases released, Ray shut down
+        sys.stderr.write(_stopped_text(stop, args) + "\n")
+        return 128 + stop.signum
     except KeyboardInterrupt:
-        sys.stderr.write("robofarm: interrupted\n")
-        return 130
+        signum = received() or signal.SIGINT
+        sys.stderr.write(f"robofarm: stopped by {signal.Signals(signum).name}\n")
+        return 128 + signum
     except BrokenPipeError:
         return 0
     return result

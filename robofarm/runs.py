@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 import threading
 import time
@@ -15,8 +16,9 @@ from tqdm import tqdm
 
 from robofarm import db
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
-from robofarm.coordinator.errors import LeaseError
+from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
+from robofarm.stopping import Stopped, received, stop_on_signals, stopped
 
 
 class ProgressBar:
@@ -144,9 +146,17 @@ class _RunProgress:
 
 
 def make_dispatcher(*, local: bool, ray_address: str | None) -> Dispatcher:
+    """In-process evaluation, or Ray. While ``ray.init`` starts Ray, SIGTERM meets the
+    handler it installs for that time, ``sys.exit(SIGTERM)``; that is a stop like any other
+    (``Stopped``), not a silent exit with code 15."""
     if local:
         return LocalDispatcher()
-    return RayDispatcher(address=ray_address)
+    try:
+        return RayDispatcher(address=ray_address)
+    except SystemExit as error:
+        if error.code != signal.SIGTERM:
+            raise
+        raise Stopped(signal.SIGTERM) from None
 
 
 def drive(
@@ -158,16 +168,25 @@ def drive(
     progress: bool,
     lease_ttl: float = 60.0,
 ) -> dict[str, object]:
-    bar = ProgressBar(enabled=progress)
-    dispatcher = make_dispatcher(local=local, ray_address=ray_address)
-    try:
-        coordinator = Coordinator(
-            sessions=sessions, dispatcher=dispatcher, progress=bar, lease_ttl=lease_ttl
-        )
-        state = coordinator.run(run_id)
-    finally:
-        bar.close()
-        dispatcher.close()
+    """Drive ``run_id`` to its end in this process; the finished run's summary.
+
+    SIGINT and SIGTERM stop it cleanly (``robofarm.stopping``): ``Stopped`` naming the run
+    is raised once its lease is released and the farm is shut down.
+    """
+    with stop_on_signals():
+        bar = ProgressBar(enabled=progress)
+        try:
+            dispatcher = make_dispatcher(local=local, ray_address=ray_address)
+            try:
+                coordinator = Coordinator(
+                    sessions=sessions, dispatcher=dispatcher, progress=bar, lease_ttl=lease_ttl
+                )
+                state = coordinator.run(run_id)
+            finally:
+                bar.close()
+                dispatcher.close()
+        except KeyboardInterrupt as interrupt:
+            raise stopped((run_id,), interrupt) from None
     summary = state.summary()
     return {
         "run": run_id,
@@ -222,53 +241,65 @@ def serve_runs(
     barrier go to the others. ``progress`` shows each run driven: a bar each (``bars``,
     for a terminal) or a ``log`` line a generation (``lines``). Returns how many runs it
     drove to their end.
+
+    In the main thread SIGINT and SIGTERM stop it cleanly (``robofarm.stopping``): each
+    run being driven keeps its results and releases its lease, the farm is closed, and
+    ``Stopped`` names those runs.
     """
     if concurrent_runs < 1:
         raise ValueError(f"concurrent_runs: must be >= 1, got {concurrent_runs}")
     shown = _RunProgress(progress, log)
-    own = dispatcher is None
-    farm = (
-        make_dispatcher(local=local, ray_address=ray_address) if dispatcher is None else dispatcher
-    )
-    halt = stop if stop is not None else threading.Event()
-    finished = 0
-    try:
-        if concurrent_runs > 1:
-            return _serve_concurrently(
-                sessions,
-                farm,
-                runs=concurrent_runs,
-                poll_seconds=poll_seconds,
-                once=once,
-                lease_ttl=lease_ttl,
-                log=log,
-                halt=halt,
-                shown=shown,
-            )
-        while not halt.is_set():
-            with sessions() as session:
-                candidates = db.claimable_runs(session)
-            for run in candidates:
-                if halt.is_set():
-                    break
-                log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
-                finished += _drive_one(
+    driving: list[int] = []
+    with stop_on_signals():
+        own = dispatcher is None
+        farm: Dispatcher | None = dispatcher
+        halt = stop if stop is not None else threading.Event()
+        finished = 0
+        try:
+            if farm is None:
+                farm = make_dispatcher(local=local, ray_address=ray_address)
+            if concurrent_runs > 1:
+                return _serve_concurrently(
                     sessions,
-                    run.id,
-                    dispatcher=farm,
+                    farm,
+                    runs=concurrent_runs,
+                    poll_seconds=poll_seconds,
+                    once=once,
                     lease_ttl=lease_ttl,
-                    stop=stop,
                     log=log,
+                    halt=halt,
                     shown=shown,
                 )
-            if once and not candidates:
-                return finished
-            if not candidates:
-                halt.wait(poll_seconds)
-        return finished
-    finally:
-        if own:
-            farm.close()
+            while not halt.is_set():
+                with sessions() as session:
+                    candidates = db.claimable_runs(session)
+                for run in candidates:
+                    if halt.is_set():
+                        break
+                    log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
+                    driving.append(run.id)
+                    finished += _drive_one(
+                        sessions,
+                        run.id,
+                        dispatcher=farm,
+                        lease_ttl=lease_ttl,
+                        stop=stop,
+                        log=log,
+                        shown=shown,
+                    )
+                    driving.remove(run.id)
+                if once and not candidates:
+                    return finished
+                if not candidates:
+                    halt.wait(poll_seconds)
+            return finished
+        except Stopped:
+            raise
+        except KeyboardInterrupt:
+            raise stopped(driving) from None
+        finally:
+            if own and farm is not None:
+                farm.close()
 
 
 def _drive_one(
@@ -282,7 +313,8 @@ def _drive_one(
     shown: _RunProgress,
 ) -> bool:
     """Drive one claimable run to its end; False if another coordinator has it, it was
-    cancelled, or ``stop`` ended it (each is logged, none is an error here)."""
+    cancelled, or ``stop`` ended it (each is logged, none is an error here; a stop by a
+    signal is not, since its one line names every run it left)."""
     try:
         with shown.of_run() as progress:
             coordinator = Coordinator(
@@ -293,7 +325,11 @@ def _drive_one(
                 progress=progress,
             )
             state = coordinator.run(run_id)
-    except LeaseError as error:  # taken by another coordinator, cancelled, stopped
+    except CoordinatorStopped as error:
+        if received() is None:
+            log(str(error))
+        return False
+    except LeaseError as error:  # taken by another coordinator, cancelled
         log(str(error))
         return False
     log(f"run {run_id}: finished at generation {state.generation}")
@@ -312,7 +348,9 @@ def _serve_concurrently(
     halt: threading.Event,
     shown: _RunProgress,
 ) -> int:
-    """``serve_runs`` with up to ``runs`` runs driven at once, one thread each."""
+    """``serve_runs`` with up to ``runs`` runs driven at once, one thread each. Interrupted
+    (a signal), it stops every run, waits until each has released its lease, and raises
+    ``Stopped`` naming them."""
     active: dict[int, Future[bool]] = {}
     finished = 0
 
@@ -332,23 +370,27 @@ def _serve_concurrently(
             dispatcher.close()
 
     with ThreadPoolExecutor(max_workers=runs, thread_name_prefix="run") as pool:
-        while True:
-            for run_id, future in list(active.items()):
-                if future.done():
-                    del active[run_id]
-                    if future.exception() is not None:
-                        halt.set()  # the other runs stop too, keeping their results
-                    finished += int(future.result())  # a database or farm error: raised
-            candidates: list[db.RunRow] = []
-            if not halt.is_set() and len(active) < runs:
-                with sessions() as session:
-                    candidates = [r for r in db.claimable_runs(session) if r.id not in active]
-                for run in candidates[: runs - len(active)]:
-                    log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
-                    active[run.id] = pool.submit(drive_one, run.id)
-            if not active and (halt.is_set() or (once and not candidates)):
-                return finished
-            if not active:
-                halt.wait(poll_seconds)
-            elif not candidates:
-                wait(list(active.values()), timeout=poll_seconds, return_when=FIRST_COMPLETED)
+        try:
+            while True:
+                for run_id, future in list(active.items()):
+                    if future.done():
+                        del active[run_id]
+                        if future.exception() is not None:
+                            halt.set()  # the other runs stop too, keeping their results
+                        finished += int(future.result())  # a database or farm error: raised
+                candidates: list[db.RunRow] = []
+                if not halt.is_set() and len(active) < runs:
+                    with sessions() as session:
+                        candidates = [r for r in db.claimable_runs(session) if r.id not in active]
+                    for run in candidates[: runs - len(active)]:
+                        log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
+                        active[run.id] = pool.submit(drive_one, run.id)
+                if not active and (halt.is_set() or (once and not candidates)):
+                    return finished
+                if not active:
+                    halt.wait(poll_seconds)
+                elif not candidates:
+                    wait(list(active.values()), timeout=poll_seconds, return_when=FIRST_COMPLETED)
+        except KeyboardInterrupt:
+            halt.set()  # every run stops at once, keeping its results; the pool waits for them
+            raise stopped(sorted(active)) from None
