@@ -24,7 +24,9 @@ from fastapi.testclient import TestClient
 
 from robofarm import db, robot
 from robofarm.api import create_app
+from robofarm.api.media import MediaStore
 from robofarm.api.routes.page import ASSETS
+from robofarm.worker.render import RenderError, View
 from tests.api.conftest import drive_all, launch
 
 if TYPE_CHECKING:
@@ -118,6 +120,7 @@ class Live:
     base: str
     run_id: int
     sessions: db.SessionFactory
+    url: str = ""
 
     def get(self, path: str, **params: Any) -> Any:
         response = httpx.get(f"{self.base}{path}", params=params, timeout=10)
@@ -150,7 +153,7 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
         assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
         time.sleep(0.05)
     try:
-        yield Live(base=f"http://127.0.0.1:{port}", run_id=run_id, sessions=sessions)
+        yield Live(base=f"http://127.0.0.1:{port}", run_id=run_id, sessions=sessions, url=url)
     finally:
         server.should_exit = True
         thread.join(15)
@@ -565,3 +568,65 @@ def test_the_best_robots_show_their_bodies_and_the_panel_plays_the_gait(
     expect(page.get_by_test_id("robot-video")).to_be_visible()
     assert any(u.endswith(f"/robots/{best[0]['robot_id']}/video.mp4") for u in watched.requests)
     watched.check()
+
+
+class _NoGL(MediaStore):
+    """A server that cannot draw: what a host without OpenGL answers."""
+
+    REASON = "cannot render: MUJOCO_GL='bogus' is not a backend MuJoCo knows"
+
+    def still(self, name: str, trial: Any) -> Path:
+        raise RenderError(self.REASON)
+
+    def video(self, name: str, trial: Any) -> Any:
+        raise RenderError(self.REASON)
+
+
+@pytest.fixture
+def no_gl(live: Live, tmp_path: Path) -> Iterator[str]:
+    """A second server over the same database whose media store cannot draw."""
+    store = _NoGL(directory=tmp_path / "media", still=View(), video=View())
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.bind(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    app = create_app(database_url=live.url, media=store)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [listener]}, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(15)
+        listener.close()
+
+
+@pytest.mark.browser
+def test_a_server_that_cannot_draw_shows_why_in_the_pictures_place(
+    live: Live, no_gl: str, browser: BrowserContext
+) -> None:
+    from playwright.sync_api import expect
+
+    page = browser.new_page()
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    try:
+        page.goto(f"{no_gl}/?refresh=0")
+        _select(page, live.run_id)
+        best = live.get(f"/runs/{live.run_id}/best", limit=BEST_LIMIT)
+        messages = page.locator('[data-testid="best-table"] [data-testid="media-message"]')
+        expect(messages).to_have_count(len(best))
+        expect(messages.first).to_have_text(_NoGL.REASON)
+        expect(page.get_by_test_id("best-thumb")).to_have_count(0)
+        page.get_by_test_id("best-row").first.click()
+        status = page.get_by_test_id("robot-video-status")
+        expect(status).to_have_text(f"No video: {_NoGL.REASON}")
+        expect(status).to_have_attribute("data-failed", "true")
+        expect(page.get_by_test_id("robot-video")).to_be_hidden()
+        assert errors == []  # a 503 is a message, never a script error
+    finally:
+        page.close()
