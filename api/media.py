@@ -76,6 +76,10 @@ class _Job:
     running: bool = False
 
 
+class _Abandoned(Exception):
+    """The server stopped mid-video: ends the drawing from its progress callback."""
+
+
 class MediaStore:
     """The cache directory and the one background worker that draws videos into it."""
 
@@ -90,11 +94,15 @@ class MediaStore:
         self._stills = threading.Lock()  # one still at a time: one GL context per request
         self._jobs: dict[str, _Job] = {}
         self._failed: dict[str, str] = {}
+        self._closed = threading.Event()
 
     def close(self) -> None:
-        """Stop the worker: a video being drawn is abandoned (its temporary file removed),
-        queued ones dropped; the next server draws them again on request."""
-        self._pool.shutdown(wait=False, cancel_futures=True)
+        """Stop the worker: a video being drawn is abandoned at its next frame (its
+        temporary file removed), queued ones dropped, and the worker thread joined, so a
+        stopping server never waits minutes for a video nobody will see; the next server
+        draws them again on request."""
+        self._closed.set()
+        self._pool.shutdown(wait=True, cancel_futures=True)
 
     def still(self, name: str, trial: StoredTrial) -> Path:
         """The robot's still, drawn now if it is not on disk. ``name`` names its file."""
@@ -144,6 +152,8 @@ class MediaStore:
         job.running = True
 
         def progress(done: int, total: int) -> None:
+            if self._closed.is_set():
+                raise _Abandoned
             job.frames_done, job.frames = done, total
 
         sim = simulator_for(robot.develop(trial.genome), trial.preset)

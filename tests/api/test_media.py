@@ -157,3 +157,22 @@ def test_the_media_directory_is_beside_sqlite_or_in_the_users_cache(
     assert other != default_media_dir("postgresql+psycopg://u:secret@db.example/other")
     monkeypatch.setenv("ROBOFARM_MEDIA_DIR", str(tmp_path / "here"))
     assert default_media_dir(None) == tmp_path / "here"
+
+
+def test_closing_the_store_abandons_a_video_at_its_next_frame(
+    finished: str, tmp_path: Path
+) -> None:
+    """A stopping server must not wait for a video nobody will see."""
+    store = MediaStore(
+        directory=tmp_path / "media", still=STILL, video=View(width=160, height=120, fps=120)
+    )
+    with TestClient(create_app(database_url=finished, media=store)) as client:
+        robot_id = _best(client)["robot_id"]
+        assert client.get(f"/runs/1/robots/{robot_id}/video.mp4").status_code == 202
+        deadline = time.monotonic() + 60
+        while client.get(f"/runs/1/robots/{robot_id}/video.mp4").json().get("frames_done", 0) < 1:
+            assert time.monotonic() < deadline
+            time.sleep(0.05)
+        started = time.monotonic()
+    assert time.monotonic() - started < 2  # closed at the next frame, not after 120 more
+    assert not list((tmp_path / "media").glob("*"))  # nothing half-written left behind
