@@ -528,7 +528,11 @@ def cmd_report(args: argparse.Namespace) -> int:
     )
     if report.in_progress:
         line += f" (still in progress: {format_run_ids(report.in_progress)})"
+    if report.robots is not None:
+        line += f"; the best robots at 0, 10 and 100 % of the search in {report.robots.name}"
     print(line)
+    if report.robots_note is not None:
+        sys.stderr.write(f"robofarm report: robots.png not drawn: {report.robots_note}\n")
     return 0
 
 
