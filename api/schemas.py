@@ -64,6 +64,10 @@ class RunPublic(BaseModel):
     created_at: datetime
     started_at: datetime | None
     finished_at: datetime | None
+    study_id: int | None = Field(None, description="the study it belongs to (null: none)")
+    condition: str | None = Field(
+        None, description="its study's condition: the factor levels it runs, key=value, ..."
+    )
 
 
 class RunDetail(RunPublic):

@@ -7,7 +7,8 @@ Modules, one concept each: ``engine`` (URLs, engines, sessions), ``types`` (port
 timestamps), ``models`` (the schema), ``migration`` (Alembic upgrades: ``migrate``),
 ``rows`` (frozen snapshots in and out), the queries by concern: ``runs`` (runs and their
 leases), ``robots`` (robots, their results and samples), ``generations`` (populations,
-statistics, diversity) and ``reads`` (what the API and analysis read), over the private
+statistics, diversity), ``reads`` (what the API and analysis read) and ``studies`` (a
+study and its runs, made in one transaction), over the private
 ``_checks`` (argument validation) and ``_sql`` (shared statement helpers); ``retry``
 (transient-error retries), ``errors``; the write paths' timing is ``robofarm.bench.db``.
 Every name is exported here, so callers write ``db.create_run(...)``; the modules of this
@@ -67,6 +68,7 @@ from robofarm.db.models import (
     Robot,
     Run,
     Sample,
+    Study,
 )
 from robofarm.db.reads import (
     best_robots,
@@ -95,6 +97,7 @@ from robofarm.db.rows import (
     RobotSummary,
     RunRow,
     SampleRow,
+    StudyRow,
 )
 from robofarm.db.runs import (
     cancel_run,
@@ -107,6 +110,15 @@ from robofarm.db.runs import (
     release_lease,
     renew_lease,
     set_run_status,
+)
+from robofarm.db.studies import (
+    NewStudyRun,
+    best_so_far_of_runs,
+    cancel_study,
+    create_study,
+    delete_study,
+    get_study,
+    list_studies,
 )
 
 __all__ = [
@@ -121,6 +133,7 @@ __all__ = [
     "GenerationStats",
     "GenerationStatsRow",
     "NewRobot",
+    "NewStudyRun",
     "NotFoundError",
     "PopulationMember",
     "Robot",
@@ -132,24 +145,32 @@ __all__ = [
     "Sample",
     "SampleRow",
     "SessionFactory",
+    "Study",
+    "StudyRow",
     "TransientError",
     "add_robots",
     "best_robots",
+    "best_so_far_of_runs",
     "cancel_run",
+    "cancel_study",
     "claim_run",
     "claimable_runs",
     "create_run",
+    "create_study",
     "current_revision",
     "delete_run",
+    "delete_study",
     "dump_run",
     "generation_stats",
     "generations_missing_diversity",
     "get_robot",
     "get_run",
+    "get_study",
     "head_revision",
     "is_transient",
     "list_robots",
     "list_runs",
+    "list_studies",
     "make_engine",
     "migrate",
     "parse_url",

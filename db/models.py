@@ -47,6 +47,7 @@ __all__ = [
     "Robot",
     "Run",
     "Sample",
+    "Study",
 ]
 
 RUN_STATUSES: Final = ("queued", "running", "finished", "failed", "cancelled")
@@ -82,6 +83,7 @@ class Run(Base):
     __table_args__ = (
         CheckConstraint(f"status IN ({_in(RUN_STATUSES)})", name="status"),
         Index(None, "status"),
+        Index(None, "study_id"),
     )
 
     id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
@@ -98,6 +100,23 @@ class Run(Base):
     generation: Mapped[int] = mapped_column(Integer, default=-1, server_default=text("-1"))
     evaluations: Mapped[int] = mapped_column(BigInteger, default=0, server_default=text("0"))
     error: Mapped[str | None] = mapped_column(Text)
+    # Deliberately not a foreign key (see revision 0003): a run outlives its study.
+    study_id: Mapped[int | None] = mapped_column(Integer)
+    condition: Mapped[str | None] = mapped_column(String(200))
+
+
+class Study(Base):
+    """A named design of runs: a base config, factors with their levels, seeds; each
+    combination of levels is a condition, each condition runs once per seed. ``design`` is
+    the validated design (``robofarm.study.StudyDesign.to_json``), so that the study can be
+    shown and reported from the database alone."""
+
+    __tablename__ = "studies"
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    name: Mapped[str] = mapped_column(String(200))
+    design: Mapped[dict[str, Any]] = mapped_column(ConfigJSON)
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
 
 
 class Robot(Base):

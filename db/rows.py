@@ -21,6 +21,7 @@ __all__ = [
     "RobotSummary",
     "RunRow",
     "SampleRow",
+    "StudyRow",
 ]
 
 
@@ -41,6 +42,10 @@ class RunRow:
     lease_owner: str | None
     lease_expires_at: datetime | None
     error: str | None
+    study_id: int | None = None
+    """The study the run belongs to (None: a run made on its own)."""
+    condition: str | None = None
+    """Its study's condition, the factor levels it runs (``learning_budget=30, ...``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,3 +146,12 @@ class GenerationStats:
     std: float
     best_so_far: float
     wall_seconds: float
+
+
+@dataclass(frozen=True, slots=True)
+class StudyRow:
+    id: int
+    name: str
+    design: dict[str, Any]
+    """The validated design: ``robofarm.study.StudyDesign.to_json``."""
+    created_at: datetime

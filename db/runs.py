@@ -58,6 +58,8 @@ _RUN_COLUMNS: Final = (
     Run.lease_owner,
     Run.lease_expires_at,
     Run.error,
+    Run.study_id,
+    Run.condition,
 )
 
 
@@ -66,10 +68,19 @@ def _run_row(row: AnyRow) -> RunRow:
 
 
 def create_run(
-    session: Session, *, config: Mapping[str, Any], seed: int, name: str | None = None
+    session: Session,
+    *,
+    config: Mapping[str, Any],
+    seed: int,
+    name: str | None = None,
+    study_id: int | None = None,
+    condition: str | None = None,
 ) -> int:
-    """Insert a ``queued`` run and return its id (assigned by the database)."""
+    """Insert a ``queued`` run and return its id (assigned by the database); a study's run
+    names its study and condition (``db.create_study`` makes them all at once)."""
     values = {
+        "study_id": None if study_id is None else _int("study_id", study_id, minimum=1),
+        "condition": _optional_text("condition", condition, max_length=200),
         "config": _json_object("config", config),
         "seed": _int("seed", seed),
         "name": _optional_text("name", name, max_length=200),
@@ -87,11 +98,15 @@ def get_run(session: Session, run_id: int) -> RunRow | None:
     return None if row is None else _run_row(row)
 
 
-def list_runs(session: Session, *, status: str | None = None) -> list[RunRow]:
-    """All runs (or those with ``status``), oldest first."""
+def list_runs(
+    session: Session, *, status: str | None = None, study_id: int | None = None
+) -> list[RunRow]:
+    """All runs (or those with ``status``, or of one study), oldest first."""
     stmt = select(*_RUN_COLUMNS).order_by(Run.id)
     if status is not None:
         stmt = stmt.where(Run.status == _run_status(status))
+    if study_id is not None:
+        stmt = stmt.where(Run.study_id == study_id)
     return [_run_row(row) for row in session.execute(stmt)]
 
 

@@ -727,6 +727,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db(check)
     check.set_defaults(func=cmd_recheck)
 
+    from robofarm.study_cli import add_study_parser
+
+    add_study_parser(sub, add_db=_add_db, add_farm=_add_farm, study_id=_positive_int)
+
     report = sub.add_parser(
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
     )

@@ -205,11 +205,17 @@ def runs_table(sessions: db.SessionFactory, *, db_option: str = "") -> str:
         rows = db.list_runs(session)
     if not rows:
         return f"no runs yet: start one with `robofarm run --preset quick{db_option}`"
-    lines = [f"{'id':>4}  {'status':<9}  {'gen':>5}  {'evaluations':>11}  {'seed':>6}  name"]
+    # A study's runs show their study and condition (the factor levels); others a dash.
+    width = max([len("condition"), *(len(r.condition or "-") for r in rows)])
+    lines = [
+        f"{'id':>4}  {'status':<9}  {'gen':>5}  {'evaluations':>11}  {'seed':>6}  "
+        f"{'study':>5}  {'condition':<{width}}  name"
+    ]
     for r in rows:
+        study = "-" if r.study_id is None else str(r.study_id)
         lines.append(
             f"{r.id:>4}  {r.status:<9}  {r.generation:>5}  {r.evaluations:>11}  {r.seed:>6}  "
-            f"{r.name or ''}"
+            f"{study:>5}  {r.condition or '-':<{width}}  {r.name or ''}"
         )
     return "\n".join(lines)
 

@@ -63,6 +63,10 @@ function runRow(run) {
     "aria-selected": run.id === state.selected, tabindex: 0 },
     el("td", { class: "num" }, String(run.id)),
     el("td", { class: "name", title: run.name ?? "" }, run.name ?? ""),
+    // A study's condition, its levels only (the keys are in the title): "elitist, 30".
+    el("td", { class: "condition", "data-col": "condition", title: run.condition ?? "" },
+      (run.condition ?? "–").split(", ").map((kv) => kv.split("=").pop()).join(", ")),
+    el("td", { class: "num", "data-col": "seed" }, String(run.seed)),
     el("td", { "data-col": "status" },
       el("span", { class: `status status-${run.status}` }, run.status)),
     el("td", { class: "num", "data-col": "generation" },

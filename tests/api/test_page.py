@@ -630,3 +630,32 @@ def test_a_server_that_cannot_draw_shows_why_in_the_pictures_place(
         assert errors == []  # a 503 is a message, never a script error
     finally:
         page.close()
+
+
+@pytest.mark.browser
+def test_a_studys_runs_show_their_condition_and_seed(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    design = {
+        "name": "tiny",
+        "preset": "quick",
+        "seeds": [4, 5],
+        "factors": {"learning_budget": [2, 1]},
+    }
+    created = live.post("/studies", {"design": design})
+    assert created.status_code == 201, created.text
+    study = created.json()
+    runs = [run["id"] for condition in study["conditions"] for run in condition["runs"]]
+    try:
+        page = watched.page
+        page.goto(f"{live.base}/?refresh=0")
+        last = _row(page, runs[-1])
+        expect(last.locator('[data-col="condition"]')).to_have_text("1")
+        expect(last.locator('[data-col="condition"]')).to_have_attribute(
+            "title", "learning_budget=1"
+        )
+        expect(last.locator('[data-col="seed"]')).to_have_text("5")
+        expect(_row(page, live.run_id).locator('[data-col="condition"]')).to_have_text("–")
+        watched.check()
+    finally:
+        assert live.post(f"/studies/{study['id']}/cancel").status_code == 200

@@ -110,6 +110,7 @@ def db_url(backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> str:
     engine = create_engine(url)
     with engine.begin() as conn:
         conn.execute(text("DELETE FROM runs"))
+        conn.execute(text("DELETE FROM studies"))
     engine.dispose()
     return url
 

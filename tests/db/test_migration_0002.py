@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import sqlalchemy as sa
 from alembic import command
 from sqlalchemy import Engine, inspect
 
@@ -34,10 +35,37 @@ def _to(engine: Engine, revision: str, *, down: bool = False) -> None:
         step(alembic_config(conn), revision)
 
 
+# The runs table as 0001 and 0002 know it: today's ``db`` queries name later columns.
+_RUNS = sa.table(
+    "runs",
+    sa.column("id", sa.Integer()),
+    sa.column("config", sa.JSON()),
+    sa.column("seed", sa.BigInteger()),
+    sa.column("status", sa.String()),
+    sa.column("created_at", sa.DateTime()),
+    sa.column("updated_at", sa.DateTime()),
+)
+
+
+def _old_runs(engine: Engine, configs: list[dict[str, Any]]) -> list[int]:
+    now = sa.func.current_timestamp()
+    with engine.begin() as conn:
+        return [
+            int(
+                conn.execute(
+                    _RUNS.insert()
+                    .values(config=config, seed=i, status="queued", created_at=now, updated_at=now)
+                    .returning(_RUNS.c.id)
+                ).scalar_one()
+            )
+            for i, config in enumerate(configs)
+        ]
+
+
 def _configs(engine: Engine, ids: list[int]) -> list[dict[str, Any]]:
-    with db.session_factory(engine)() as session:
-        rows = [db.get_run(session, i) for i in ids]
-    return [row.config for row in rows if row is not None]
+    with engine.connect() as conn:
+        rows = dict(conn.execute(sa.select(_RUNS.c.id, _RUNS.c.config)).all())
+    return [rows[i] for i in ids]
 
 
 def _columns(engine: Engine, table: str) -> set[str]:
@@ -49,11 +77,9 @@ def test_upgrade_from_0001_rewrites_old_runs(blank_url: str) -> None:
     try:
         _to(engine, "0001")
         assert "diversity_paper" not in _columns(engine, "generation_stats")
-        with db.session_factory(engine)() as session:
-            ids = [db.create_run(session, config=c, seed=i) for i, c in enumerate(OLD_CONFIGS)]
-            session.commit()
+        ids = _old_runs(engine, OLD_CONFIGS)
 
-        assert db.migrate(engine) == "0002" == db.head_revision()
+        _to(engine, "0002")
         assert _configs(engine, ids) == NEW_CONFIGS
         assert "diversity_paper" in _columns(engine, "generation_stats")
         assert "zeroed_by" in _columns(engine, "samples")
@@ -70,7 +96,7 @@ def test_upgrade_of_an_empty_0001_database(blank_url: str) -> None:
     engine = db.make_engine(blank_url)
     try:
         _to(engine, "0001")
-        assert db.migrate(engine) == "0002"
+        assert db.migrate(engine) == db.head_revision()
         with db.session_factory(engine)() as session:
             assert db.list_runs(session) == []
     finally:

@@ -17,7 +17,15 @@ from robofarm import db
 from robofarm.db.migration import alembic_config
 from tests.db.processes import CONTENDERS, race, wait_until
 
-TABLES = {"runs", "robots", "population", "generation_stats", "samples", "alembic_version"}
+TABLES = {
+    "runs",
+    "robots",
+    "population",
+    "generation_stats",
+    "samples",
+    "studies",
+    "alembic_version",
+}
 
 
 def _tables(url: str) -> set[str]:

@@ -1,0 +1,114 @@
+"""``/studies``: create a study (every run of a design, in one transaction), list the
+studies, watch one's conditions, cancel all its runs.
+
+Like ``POST /runs``, creating only writes ``queued`` runs; the coordinator beside the API
+(or any ``robofarm coordinator``) drives them.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+from fastapi import APIRouter, HTTPException, Path, status
+from fastapi.exceptions import RequestValidationError
+from sqlalchemy.orm import Session
+
+from robofarm import db
+from robofarm.api.deps import MAX_ID, SessionDep
+from robofarm.api.study_schemas import ConditionPublic, StudyCreate, StudyPublic, StudyRunPublic
+from robofarm.studies import StudyProgress, study_progress
+from robofarm.study import StudyDesign, StudyError, parse_design, study_preset
+
+router = APIRouter(prefix="/studies", tags=["studies"])
+
+StudyId = Annotated[int, Path(gt=0, le=MAX_ID, description="the study's id")]
+NO_STUDY: dict[int | str, dict[str, Any]] = {404: {"description": "no study with this id"}}
+
+
+def _design(body: StudyCreate) -> StudyDesign:
+    """The validated design, or a 422 whose ``loc`` is the design's field."""
+    if (body.preset is None) == (body.design is None):
+        raise RequestValidationError(
+            [{"type": "value_error", "loc": ("body",), "msg": "give preset or design, one"}]
+        )
+    try:
+        if body.design is None:
+            return study_preset(str(body.preset))
+        return parse_design(body.design)
+    except StudyError as error:
+        loc = ("body", "design", *error.field.split("."))
+        raise RequestValidationError(
+            [{"type": "value_error", "loc": loc, "msg": str(error)}]
+        ) from None
+
+
+def _public(progress: StudyProgress) -> StudyPublic:
+    conditions = [
+        ConditionPublic(
+            label=condition.label,
+            levels=condition.levels,
+            runs=[
+                StudyRunPublic.model_validate(run, from_attributes=True) for run in condition.runs
+            ],
+            evaluations=condition.evaluations,
+            max_evaluations=condition.max_evaluations,
+            finished=condition.finished,
+        )
+        for condition in progress.conditions
+    ]
+    return StudyPublic(
+        id=progress.id,
+        name=progress.name,
+        design=progress.design,
+        created_at=progress.created_at,
+        status=progress.status,
+        runs=sum(len(condition.runs) for condition in conditions),
+        fraction_done=progress.fraction_done,
+        eta_seconds=progress.eta_seconds,
+        conditions=conditions,
+    )
+
+
+def _study_or_404(session: Session, study_id: int) -> db.StudyRow:
+    study = db.get_study(session, study_id)
+    if study is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, detail=f"study {study_id}: no such study")
+    return study
+
+
+@router.post("", status_code=status.HTTP_201_CREATED)
+def create_study(body: StudyCreate, session: SessionDep) -> StudyPublic:
+    """Queue every run of a design. The whole design, every condition's config included,
+    is validated before anything is written, and the study and its runs are one
+    transaction: a bad value is a 422 naming the design's field and leaves nothing."""
+    design = _design(body)
+    runs = [
+        db.NewStudyRun(
+            config=run.config.model_dump(mode="json"), seed=run.seed, condition=run.condition.label
+        )
+        for run in design.runs()
+    ]
+    study_id, _ = db.create_study(session, name=design.name, design=design.to_json(), runs=runs)
+    session.commit()
+    return _public(study_progress(session, _study_or_404(session, study_id)))
+
+
+@router.get("")
+def list_studies(session: SessionDep) -> list[StudyPublic]:
+    """Every study, oldest first, with its progress."""
+    return [_public(study_progress(session, study)) for study in db.list_studies(session)]
+
+
+@router.get("/{study_id}", responses=NO_STUDY)
+def get_study(study_id: StudyId, session: SessionDep) -> StudyPublic:
+    """The study's design and each condition's runs, progress and the time left."""
+    return _public(study_progress(session, _study_or_404(session, study_id)))
+
+
+@router.post("/{study_id}/cancel", responses=NO_STUDY)
+def cancel_study(study_id: StudyId, session: SessionDep) -> StudyPublic:
+    """Cancel every run of the study that has not ended (their coordinators stop)."""
+    study = _study_or_404(session, study_id)
+    db.cancel_study(session, study.id)
+    session.commit()
+    return _public(study_progress(session, study))
