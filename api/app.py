@@ -17,20 +17,31 @@ from sqlalchemy.exc import DBAPIError, OperationalError
 
 from robofarm import db
 from robofarm.api.media import MediaStore, default_media_dir
+from robofarm.api.ratelimit import RateLimited, RateLimiter
 from robofarm.api.routes import api_router
+from robofarm.api.settings import ApiSettings
+from robofarm.api.unreadable import HANDLED, unreadable
 from robofarm.worker.render import View
 
 log = logging.getLogger(__name__)
 
 
-def create_app(*, database_url: str | None = None, media: MediaStore | None = None) -> FastAPI:
+def create_app(
+    *,
+    database_url: str | None = None,
+    media: MediaStore | None = None,
+    settings: ApiSettings | None = None,
+) -> FastAPI:
     """The API over ``database_url`` (default: ``$ROBOFARM_DATABASE_URL``, else the SQLite
     file ``robofarm.sqlite``), migrated to the current schema as every CLI command does.
 
     Raises ``ValueError`` for a bad URL and SQLAlchemy's ``OperationalError`` when the
     database cannot be reached. ``media`` caches the robots' pictures (default: 320x240
-    stills and 25-fps videos in ``api.media.default_media_dir``).
+    stills and 25-fps videos in ``api.media.default_media_dir``). ``settings`` are the
+    limits this server enforces (default: ``ApiSettings.from_env()``; a bad variable is a
+    ``ValueError`` naming it).
     """
+    rules = ApiSettings.from_env() if settings is None else settings
     engine = db.make_engine(database_url)
     try:
         db.migrate(engine)
@@ -54,14 +65,30 @@ def create_app(*, database_url: str | None = None, media: MediaStore | None = No
         title="robofarm",
         summary="Evolve modular robots in MuJoCo: launch runs, watch progress and diversity.",
         lifespan=lifespan,
+        description=rules.describe(),
     )
+    app.state.settings = rules
+    app.state.rate_limiter = RateLimiter(per_minute=rules.runs_per_minute)
+    app.add_exception_handler(RateLimited, _rate_limited)
     app.state.sessions = db.session_factory(engine)
     app.state.media = store
     app.include_router(api_router)
     app.add_exception_handler(db.NotFoundError, _not_found)
     app.add_exception_handler(OperationalError, _database_unavailable)
     app.add_exception_handler(db.TransientError, _database_unavailable)
+    for unbuildable in HANDLED:  # a poisoned run answers 409 with its reason, never 500
+        app.add_exception_handler(unbuildable, unreadable)
     return app
+
+
+async def _rate_limited(_: Request, error: Exception) -> JSONResponse:
+    """Too many runs from one client: 429, and when to try again."""
+    wait = error.retry_after if isinstance(error, RateLimited) else 60.0
+    return JSONResponse(
+        status_code=status.HTTP_429_TOO_MANY_REQUESTS,
+        content={"detail": str(error)},
+        headers={"Retry-After": f"{wait:.0f}"},
+    )
 
 
 async def _not_found(_: Request, error: Exception) -> JSONResponse:

@@ -15,17 +15,19 @@ from fastapi.exceptions import RequestValidationError
 
 from robofarm.api.schemas import RunCreate
 from robofarm.coordinator.config import ConfigError, ConfigIssue, RunConfig, build_config
+from robofarm.coordinator.limits import Limits
 
 Loc = tuple[str | int, ...]
 
 
-def run_config(body: RunCreate) -> RunConfig:
-    """The validated config of ``body``; raises ``RequestValidationError`` (HTTP 422)."""
+def run_config(body: RunCreate, *, limits: Limits | None = None) -> RunConfig:
+    """The validated config of ``body`` within ``limits`` (default: the environment's);
+    raises ``RequestValidationError`` (HTTP 422)."""
     overrides: dict[str, Any] = dict(body.overrides)
     if body.seed is not None:
         overrides["seed"] = body.seed  # after the overrides, as `--seed` beats `--set seed=`
     try:
-        return build_config(preset=body.preset, overrides=overrides)
+        return build_config(preset=body.preset, overrides=overrides, limits=limits)
     except ConfigError as error:
         issues = error.issues or (ConfigIssue((), str(error)),)
         raise RequestValidationError([_error(issue, body) for issue in issues]) from None

@@ -15,6 +15,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from robofarm.coordinator.limits import Limits
 from robofarm.worker.presets import PRESETS
 
 
@@ -188,8 +189,14 @@ def build_config(
     preset: str = "paper",
     base: dict[str, Any] | None = None,
     overrides: dict[str, Any] | None = None,
+    limits: Limits | None = None,
 ) -> RunConfig:
-    """Preset, then a config file's keys, then ``key=value`` overrides (dotted for nesting)."""
+    """Preset, then a config file's keys, then ``key=value`` overrides (dotted for nesting).
+
+    A new run must also keep within ``limits`` (default: ``Limits.from_env()``, the farm's
+    settings), and may give one budget only: ``generations`` and ``max_evaluations`` both
+    set by the caller would leave one of them silently ignored, so that is refused.
+    """
     if preset not in PRESET_OVERRIDES:
         rule = f"must be one of {', '.join(PRESET_OVERRIDES)}, got {preset!r}"
         raise ConfigError.of([ConfigIssue(("preset",), rule)])
@@ -206,6 +213,26 @@ def build_config(
                 target = nested
             target[parts[-1]] = copy.deepcopy(value)  # the caller's dicts stay theirs
     try:
-        return RunConfig.model_validate(data)
+        config = RunConfig.model_validate(data)
     except ValidationError as error:
         raise ConfigError.of(_issues(error)) from None
+    given = {
+        key
+        for source in (base or {}, overrides or {})
+        for key, v in source.items()
+        if v is not None
+    }
+    if {"generations", "max_evaluations"} <= given:
+        rule = (
+            "set one budget, not both: generations and max_evaluations were given "
+            f"({config.generations} and {config.max_evaluations}); set the other to null"
+        )
+        raise ConfigError.of([ConfigIssue((), rule)])
+    try:
+        farm = Limits.from_env() if limits is None else limits
+    except ValueError as error:
+        raise ConfigError(str(error)) from None
+    issues = farm.issues(config)
+    if issues:
+        raise ConfigError.of(issues)
+    return config

@@ -14,5 +14,11 @@ class CoordinatorStopped(LeaseError):
     the run keeps its status and, its lease released, can be resumed by any coordinator."""
 
 
+class RunFailed(LeaseError):
+    """The run cannot be driven: its stored config or genomes do not read back, or not
+    one robot of a generation could be built. It is marked ``failed`` with this reason,
+    so that it is never claimed again and the coordinator goes on with the other runs."""
+
+
 class FarmError(RuntimeError):
     """The Ray cluster cannot be joined (unreachable, or it refused our token)."""

@@ -21,14 +21,15 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
-from typing import TypeVar
+from typing import NoReturn, TypeVar
 
+from pydantic import ValidationError
 from sqlalchemy.orm import Session, sessionmaker
 
 from robofarm import db, robot
 from robofarm.coordinator.config import RunConfig
 from robofarm.coordinator.dispatch import Dispatcher
-from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled
+from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
 from robofarm.coordinator.population_diversity import Diversity, population_diversity
 from robofarm.worker.task import TaskRequest, TaskResult
@@ -186,8 +187,11 @@ class Coordinator:
                 if row.lease_expires_at is not None
                 else f"run {run_id}: driven by another coordinator"
             )
-        config = RunConfig.model_validate(row.config)
-        evolution = Evolution(config=config)
+        try:
+            config = RunConfig.model_validate(row.config)
+            evolution = Evolution(config=config)
+        except (ValidationError, ValueError) as error:
+            self._fail(run_id, f"its config does not read back: {_first_line(error)}")
         try:
             with _Heartbeat(
                 self.sessions, run_id, self.owner, self.lease_ttl, self.stop
@@ -203,8 +207,18 @@ class Coordinator:
             self._tx(lambda s: db.release_lease(s, run_id, self.owner))
         return state
 
+    def _fail(self, run_id: int, reason: str) -> NoReturn:
+        """Mark the run failed with ``reason`` (which drops its lease) and raise ``RunFailed``."""
+        message = f"run {run_id}: failed: {reason}"
+        log.warning("%s", message)
+        self._tx(lambda s: db.set_run_status(s, run_id, "failed", error=reason))
+        raise RunFailed(message)
+
     def _drive(self, run_id: int, evolution: Evolution, heartbeat: _Heartbeat) -> EvolutionState:
-        state = self._restore(run_id, evolution)
+        try:
+            state = self._restore(run_id, evolution)
+        except robot.GenomeError as error:
+            self._fail(run_id, f"a stored genome does not read back: {_first_line(error)}")
         if state is None:
             self._generation_started = time.perf_counter()
             initial = evolution.initial_population()
@@ -300,6 +314,13 @@ class Coordinator:
         if heartbeat.halt.is_set():
             self._stop_for(run_id, lost=heartbeat.lost.is_set())
         rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
+        if rows and all(r.status == "failed" for r in rows):
+            first = next((r.error for r in rows if r.error), "no reason recorded")
+            self._fail(
+                run_id,
+                f"none of the {len(rows)} robots of generation {generation} could be "
+                f"evaluated (robot {rows[0].robot_id}: {_first_line(first)})",
+            )
         by_id = {r.robot_id: r for r in rows}
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
@@ -485,6 +506,18 @@ def _individual(row: db.RobotRow, genome: robot.Genome | None = None) -> Individ
         fitness=row.fitness,
         learned_params=tuple(row.learned_params or ()),
     )
+
+
+def _first_line(error: BaseException | str) -> str:
+    """The reason in one line: each field and rule of a validation error, else the
+    message's first line (bounded, since it is stored and shown)."""
+    if isinstance(error, ValidationError):
+        text = "; ".join(
+            f"{'.'.join(str(p) for p in e['loc']) or 'config'}: {e['msg']}" for e in error.errors()
+        )
+    else:
+        text = str(error).strip()
+    return (text.splitlines() or [type(error).__name__])[0][:500]
 
 
 def _row(result: TaskResult) -> db.RobotResult:

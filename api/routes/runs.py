@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Query, status
+from fastapi import APIRouter, HTTPException, Query, Request, status
 
 from robofarm import db
 from robofarm.api import queries
@@ -29,11 +29,18 @@ from robofarm.api.validation import run_config
 router = APIRouter(prefix="/runs", tags=["runs"])
 
 
-@router.post("", status_code=status.HTTP_201_CREATED)
-def launch_run(body: RunCreate, session: SessionDep) -> RunDetail:
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    responses={429: {"description": "this client queued too many runs in the last minute"}},
+)
+def launch_run(body: RunCreate, session: SessionDep, request: Request) -> RunDetail:
     """Queue a run. The whole config is validated before anything is written: a bad value
-    is a 422 naming the request field and the rule, and leaves no run behind."""
-    config = run_config(body)
+    is a 422 naming the request field and the rule, and leaves no run behind. The
+    server's limits (in this API's description) apply: a run over one is a 422 naming the
+    field, and a client queueing too many runs a minute gets a 429."""
+    config = run_config(body, limits=request.app.state.settings.limits)
+    request.app.state.rate_limiter.hit(request.client.host if request.client else "unknown")
     run_id = db.create_run(
         session, config=config.model_dump(mode="json"), seed=config.seed, name=body.name
     )

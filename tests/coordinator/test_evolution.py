@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 
 from robofarm import robot
 from robofarm.coordinator import selection
-from robofarm.coordinator.config import build_config
+from robofarm.coordinator.config import PRESET_OVERRIDES, RunConfig, build_config
 from robofarm.coordinator.evolution import Evolution, Individual
 
 
@@ -21,7 +21,10 @@ def _score(individual: Individual) -> Individual:
 
 
 def _run(overrides: dict) -> list:
-    evo = Evolution(config=build_config(preset="quick", overrides=overrides))
+    return _history(Evolution(config=build_config(preset="quick", overrides=overrides)))
+
+
+def _history(evo: Evolution) -> list:
     state = evo.start([_score(i) for i in evo.initial_population()])
     history = [state]
     while not evo.done(state):
@@ -140,7 +143,9 @@ def test_the_size_fields_map_onto_the_papers_size_rule() -> None:
 def test_a_max_size_above_the_builders_cap_runs() -> None:
     # Genomes may outgrow the builder's 21 modules: their extra modules are not built, and
     # every genome still reads back and develops as the worker does it.
-    history = _run({"max_size": 25, "min_initial_size": 22, "generations": 3})
+    # New runs are refused such a max_size (coordinator.limits); stored ones still run.
+    stored = {**PRESET_OVERRIDES["quick"], "max_size": 25, "min_initial_size": 22}
+    history = _history(Evolution(config=RunConfig.model_validate({**stored, "generations": 3})))
     genomes = [i.genome for state in history for i in state.population]
     assert max(robot.genome_size(g) for g in genomes) > robot.MAX_BUILT_MODULES
     bodies = [robot.develop(robot.loads(robot.dumps(g))) for g in genomes]
