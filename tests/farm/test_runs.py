@@ -147,11 +147,12 @@ def _assert_each_robot_once(run: _Run, dump: dict[str, Any]) -> None:
     ids = [r["robot_id"] for r in dump["robots"]]
     assert len(ids) == len(set(ids)) == ROBOTS
     assert all(r["status"] == "done" for r in dump["robots"]), "a robot failed or is missing"
-    # One result per robot: one set of samples (none for a body without joints to learn).
+    # One result per robot: one set of samples, one row per evaluation charged (a body without
+    # joints to learn included: docs/schema.md).
     samples = _samples_per_robot(run.url, run.run_id)
-    learners = {r["robot_id"]: r["evaluations"] for r in dump["robots"] if r["learned_params"]}
-    assert samples == learners
-    assert set(learners.values()) == {CONFIG["learning_budget"]}
+    charged = {r["robot_id"]: r["evaluations"] for r in dump["robots"]}
+    assert samples == charged
+    assert set(charged.values()) == {CONFIG["learning_budget"]}
 
 
 def test_a_node_that_joins_gets_work_and_a_killed_node_loses_nothing(
