@@ -42,6 +42,9 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
         "/runs/{run_id}/robots/{robot_id}/mjcf",
         "/runs/{run_id}/robots/{robot_id}/image.png",
         "/runs/{run_id}/robots/{robot_id}/video.mp4",
+        "/studies",
+        "/studies/{study_id}",
+        "/studies/{study_id}/cancel",
     }
     assert set(paths["/runs"]) == {"get", "post"}
     mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]

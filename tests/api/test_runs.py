@@ -67,7 +67,10 @@ def test_a_launched_run_is_queued_with_the_config_the_cli_would_build(
         "created_at",
         "started_at",
         "finished_at",
+        "study_id",
+        "condition",
     }
+    assert (listed[0]["study_id"], listed[0]["condition"]) == (None, None)  # no study
     assert len(client.get("/runs", params={"status": "queued"}).json()) == 2
     assert client.get("/runs", params={"status": "finished"}).json() == []
 
