@@ -5,6 +5,10 @@ no assumption that 12 runs' end values are normal). A p-value alone says nothing
 large a difference is, so each test carries the Vargha-Delaney A12 effect size: the
 probability that a run of the first condition ends higher than a run of the second.
 
+Runs of equal seeds start from the same initial robots in every condition, so where seeds
+pair the runs a Wilcoxon signed-rank test on the pairs is given beside it. Every test of one
+metric on one axis is one family: Holm's step-down correction adjusts its p-values.
+
 "The end" is where both conditions can be read: the last generation (or the largest
 evaluation count) that every run of both reached. That is the paper's choice over
 generations (166, as far as learning goes) and the fair one for runs still in progress.
@@ -15,7 +19,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final, Literal
 
 import numpy as np
@@ -33,7 +37,9 @@ __all__ = [
     "common_end",
     "compare_conditions",
     "effect_magnitude",
+    "holm",
     "mann_whitney",
+    "wilcoxon_paired",
 ]
 
 Axis = Literal["generation", "evaluations"]
@@ -83,6 +89,32 @@ def mann_whitney(
     return float(result.statistic), float(result.pvalue)
 
 
+def wilcoxon_paired(
+    x: Sequence[float] | FloatArray, y: Sequence[float] | FloatArray
+) -> tuple[float, float]:
+    """The two-sided Wilcoxon signed-rank test of pairs ``x[i]``, ``y[i]`` (scipy's
+    statistic and p-value); pairs that are all equal have nothing to rank: p = 1."""
+    xs, ys = _sample("x", x), _sample("y", y)
+    if xs.shape != ys.shape:
+        raise ValueError(f"y: must pair x, got {ys.size} values for {xs.size}")
+    if np.all(xs == ys):
+        return 0.0, 1.0
+    result = scipy_stats.wilcoxon(xs, ys, alternative="two-sided")
+    return float(result.statistic), float(result.pvalue)
+
+
+def holm(pvalues: Sequence[float]) -> list[float]:
+    """Holm's step-down adjusted p-values, in the given order: the i-th smallest of m is
+    multiplied by m - i (i from 0), made monotone, capped at 1."""
+    order = sorted(range(len(pvalues)), key=lambda i: pvalues[i])
+    adjusted = [0.0] * len(pvalues)
+    running = 0.0
+    for rank, index in enumerate(order):
+        running = max(running, min(1.0, (len(pvalues) - rank) * pvalues[index]))
+        adjusted[index] = running
+    return adjusted
+
+
 @dataclass(frozen=True, slots=True, kw_only=True)
 class Comparison:
     """One test: the ``metric`` of two conditions' runs at ``at`` on ``axis``."""
@@ -97,6 +129,14 @@ class Comparison:
     u: float
     p: float
     a12: float
+    p_holm: float = math.nan
+    """``p`` adjusted by Holm over the family (``compare_conditions``' comparisons)."""
+    pairs: int = 0
+    """Runs paired by seed between the two conditions (0: no paired test)."""
+    w: float = math.nan
+    paired_p: float = math.nan
+    """The Wilcoxon signed-rank test over those pairs (NaN: none)."""
+    paired_p_holm: float = math.nan
 
     @property
     def magnitude(self) -> str:
@@ -121,6 +161,18 @@ def common_end(runs: Sequence[RunData], metric: str, axis: Axis) -> float:
     return min(_last_recorded(run, metric, axis) for run in runs)
 
 
+def _by_seed(runs: Sequence[RunData], metric: str, axis: Axis, at: float) -> dict[int, float]:
+    values: dict[int, float] = {}
+    for run in runs:
+        if axis == "generation":
+            value = value_at_generation(run, metric, int(at))
+        else:
+            value = value_at_evaluations(run, metric, at)
+        if math.isfinite(value):  # a run whose first record lies beyond ``at``
+            values.setdefault(run.seed, value)
+    return values
+
+
 def _values(runs: Sequence[RunData], metric: str, axis: Axis, at: float) -> tuple[float, ...]:
     values = []
     for run in runs:
@@ -136,7 +188,9 @@ def _values(runs: Sequence[RunData], metric: str, axis: Axis, at: float) -> tupl
 def compare_conditions(
     conditions: Sequence[Condition], *, metric: str, axis: Axis
 ) -> list[Comparison]:
-    """Every pair of conditions, in their order, tested at their common end. A pair where
+    """Every pair of conditions, in their order, tested at their common end (Mann-Whitney,
+    and Wilcoxon over the runs that seeds pair), p-values Holm-corrected over the pairs.
+    A pair where
     one side has no value there (a run with learning has not yet reached the first
     evaluation count a run without learning recorded) is left out."""
     comparisons: list[Comparison] = []
@@ -149,6 +203,14 @@ def compare_conditions(
         if not xs or not ys:
             continue
         u, p = mann_whitney(xs, ys)
+        first_seeds = _by_seed(first.runs, metric, axis, at)
+        second_seeds = _by_seed(second.runs, metric, axis, at)
+        seeds = sorted(set(first_seeds) & set(second_seeds))
+        w, paired_p = math.nan, math.nan
+        if seeds:
+            w, paired_p = wilcoxon_paired(
+                [first_seeds[seed] for seed in seeds], [second_seeds[seed] for seed in seeds]
+            )
         comparisons.append(
             Comparison(
                 first=first.label,
@@ -161,6 +223,22 @@ def compare_conditions(
                 u=u,
                 p=p,
                 a12=a12(xs, ys),
+                pairs=len(seeds),
+                w=w,
+                paired_p=paired_p,
             )
         )
-    return comparisons
+    return _corrected(comparisons)
+
+
+def _corrected(comparisons: list[Comparison]) -> list[Comparison]:
+    """The family's comparisons with Holm-adjusted p-values (paired ones over those that
+    have a paired test)."""
+    adjusted = holm([c.p for c in comparisons])
+    paired = [i for i, c in enumerate(comparisons) if math.isfinite(c.paired_p)]
+    paired_holm = holm([comparisons[i].paired_p for i in paired])
+    paired_adjusted = dict(zip(paired, paired_holm, strict=True))
+    return [
+        replace(c, p_holm=adjusted[i], paired_p_holm=paired_adjusted.get(i, math.nan))
+        for i, c in enumerate(comparisons)
+    ]

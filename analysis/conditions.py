@@ -18,6 +18,7 @@ from typing import Any, Final
 from robofarm.analysis.load import RunData
 
 __all__ = [
+    "BUDGET_KEYS",
     "IGNORED_KEYS",
     "MISSING",
     "Condition",
@@ -31,6 +32,11 @@ __all__ = [
 
 IGNORED_KEYS: Final = frozenset({"seed"})
 """Config keys that tell repetitions apart, not conditions."""
+
+BUDGET_KEYS: Final = frozenset({"generations", "max_evaluations", "budget_rule"})
+"""Config keys that say how long a run goes, never what it is: a run stopped early (or
+given a smaller budget to finish a study in time) stays in its condition. They still
+make a condition when asked for by name (``--by generations``)."""
 
 
 class _Missing:
@@ -104,12 +110,12 @@ def _order(value: object) -> tuple[int, float, str]:
 
 
 def varying_keys(runs: Sequence[RunData]) -> tuple[str, ...]:
-    """Config keys whose value is not the same in every run, ``seed`` aside, in
-    ``config_order``."""
+    """Config keys whose value is not the same in every run, ``seed`` and the budget keys
+    aside, in ``config_order``."""
     flats = [flatten_config(run.config) for run in runs]
     varying = []
     for key in config_order(k for flat in flats for k in flat):
-        if key in IGNORED_KEYS:
+        if key in IGNORED_KEYS or key in BUDGET_KEYS:
             continue
         values = {_canonical(flat.get(key, MISSING)) for flat in flats}
         if len(values) > 1:
@@ -121,12 +127,13 @@ def shared_config(runs: Sequence[RunData]) -> dict[str, Any]:
     """The config every run has in common (``seed`` aside): what a report states once."""
     if not runs:
         return {}
-    varying = set(varying_keys(runs))
-    first = flatten_config(runs[0].config)
+    flats = [flatten_config(run.config) for run in runs]
+    first = flats[0]
     return {
         key: first[key]
         for key in config_order(first)
-        if key not in varying and key not in IGNORED_KEYS
+        if key not in IGNORED_KEYS
+        and len({_canonical(flat.get(key, MISSING)) for flat in flats}) == 1
     }
 
 
@@ -152,11 +159,15 @@ class Condition:
         return tuple(run.id for run in self.runs)
 
 
-def group_conditions(runs: Sequence[RunData]) -> tuple[Condition, ...]:
-    """The runs grouped by the config keys that vary between them, conditions ordered by
-    their values (numbers numerically) and runs within one by id: the same database
-    always gives the same order, so reports are reproducible."""
-    keys = varying_keys(runs)
+def group_conditions(
+    runs: Sequence[RunData], *, by: Sequence[str] | None = None
+) -> tuple[Condition, ...]:
+    """The runs grouped by the config keys ``by`` (``--by``; a study's factors), else by
+    those that vary between them (``varying_keys``), conditions ordered by their values
+    (numbers numerically) and runs within one by id: the same database always gives the
+    same order, so reports are reproducible. A key of ``by`` that no run has is an error
+    naming ``--by``."""
+    keys = varying_keys(runs) if by is None else _known_keys(runs, by)
     groups: dict[tuple[str, ...], tuple[tuple[Any, ...], list[RunData]]] = {}
     for run in sorted(runs, key=lambda r: r.id):
         flat = flatten_config(run.config)
@@ -167,3 +178,16 @@ def group_conditions(runs: Sequence[RunData]) -> tuple[Condition, ...]:
     return tuple(
         Condition(keys=keys, values=values, runs=tuple(members)) for values, members in ordered
     )
+
+
+def _known_keys(runs: Sequence[RunData], by: Sequence[str]) -> tuple[str, ...]:
+    known = {key for run in runs for key in flatten_config(run.config)}
+    keys: list[str] = []
+    for key in by:
+        if key in IGNORED_KEYS:
+            raise ValueError(f"--by: {key}: repetitions differ in it; it makes no condition")
+        if key not in known:
+            raise ValueError(f"--by: {key}: no run has this config key")
+        if key not in keys:
+            keys.append(key)
+    return tuple(keys)

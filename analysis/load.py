@@ -72,6 +72,8 @@ class RunData:
     best_so_far: FloatArray
     diversity: FloatArray
     diversity_paper: FloatArray
+    study_id: int | None = None
+    """The study the run belongs to (``runs.study_id``), None for a run of no study."""
 
     def metric(self, name: str) -> FloatArray:
         if name not in METRICS:
@@ -96,6 +98,9 @@ class Dataset:
     source: str
     runs: tuple[RunData, ...]
     without_generations: tuple[int, ...]
+    factors: tuple[str, ...] | None = None
+    """The factors of the studies the runs belong to (in their designs' order), the
+    default grouping; None when some run belongs to no study."""
 
 
 def parse_run_ids(text: str) -> list[int]:
@@ -160,6 +165,7 @@ def run_data(run: db.RunRow, stats: Sequence[db.GenerationStatsRow]) -> RunData:
         best_so_far=column("best_so_far"),
         diversity=optional("diversity"),
         diversity_paper=optional("diversity_paper"),
+        study_id=run.study_id,
     )
 
 
@@ -233,15 +239,47 @@ def _check_schema(engine: Engine, shown: str, url: str | URL | None) -> None:
         )
 
 
-def load_dataset(url: str | URL | None, *, run_ids: Sequence[int] | None = None) -> Dataset:
+def _study_runs(sessions: db.SessionFactory, study_id: int, shown: str) -> list[int]:
+    with sessions() as session:
+        if db.get_study(session, study_id) is None:
+            raise ValueError(f"--study: no study {study_id} in {shown}")
+        return [run.id for run in db.list_runs(session, study_id=study_id)]
+
+
+def _factors(sessions: db.SessionFactory, runs: Sequence[RunData]) -> tuple[str, ...] | None:
+    from robofarm.study import factor_keys
+
+    ids = {run.study_id for run in runs}
+    if None in ids:
+        return None
+    with sessions() as session:
+        studies = [db.get_study(session, int(i)) for i in sorted(i for i in ids if i is not None)]
+    return tuple(factor_keys([study.design for study in studies if study is not None]))
+
+
+def load_dataset(
+    url: str | URL | None,
+    *,
+    run_ids: Sequence[int] | None = None,
+    study_id: int | None = None,
+) -> Dataset:
     """Everything a report needs from the database at ``url`` (``None``: as every robofarm
-    command resolves it), or a ``ValueError`` naming ``--db`` or ``--runs``."""
+    command resolves it): the runs ``run_ids``, or those of the study ``study_id``, or
+    every run; or a ``ValueError`` naming ``--db``, ``--runs`` or ``--study``."""
     parsed = _database_url(url)
     shown = _shown(parsed)
     engine = db.make_engine(parsed)
     try:
         _check_schema(engine, shown, url)
-        runs, empty = load_runs(db.session_factory(engine), run_ids=run_ids, source=shown)
+        sessions = db.session_factory(engine)
+        if study_id is not None:
+            study_runs = _study_runs(sessions, study_id, shown)
+            wanted = set(study_runs if run_ids is None else run_ids)
+            run_ids = [run for run in study_runs if run in wanted]
+            if not run_ids:
+                raise ValueError(f"--study: study {study_id} has none of these runs")
+        runs, empty = load_runs(sessions, run_ids=run_ids, source=shown)
+        factors = _factors(sessions, runs) if runs else None
     finally:
         engine.dispose()
     if not runs:
@@ -252,4 +290,6 @@ def load_dataset(url: str | URL | None, *, run_ids: Sequence[int] | None = None)
         if empty:
             raise ValueError(f"--db: {shown}: no run has a completed generation yet")
         raise ValueError(f"--db: {shown}: no runs (start one with `robofarm run{db_option(url)}`)")
-    return Dataset(source=shown, runs=tuple(runs), without_generations=tuple(empty))
+    return Dataset(
+        source=shown, runs=tuple(runs), without_generations=tuple(empty), factors=factors
+    )

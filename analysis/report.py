@@ -56,10 +56,13 @@ class WrittenReport:
     """... and then why."""
 
 
-def build_report(dataset: Dataset) -> tuple[tuple[Condition, ...], dict[str, str]]:
+def build_report(
+    dataset: Dataset, *, by: Sequence[str] | None = None
+) -> tuple[tuple[Condition, ...], dict[str, str]]:
     """The conditions and every file's text, by file name: a pure function of the
-    dataset, so the same database gives byte-identical files."""
-    conditions = group_conditions(dataset.runs)
+    dataset, so the same database gives byte-identical files. Runs are grouped by ``by``
+    (``--by``), else by their studies' factors, else by the keys that vary between them."""
+    conditions = group_conditions(dataset.runs, by=by if by is not None else dataset.factors)
     grid = evaluation_grid(dataset.runs)
     files = {
         SUMMARY_FILE: summary_markdown(dataset, conditions),
@@ -99,17 +102,20 @@ def write_report(
     url: str | URL | None,
     out: Path | str = DEFAULT_OUT,
     run_ids: Sequence[int] | None = None,
+    study_id: int | None = None,
+    by: Sequence[str] | None = None,
     force: bool = False,
     robots: bool = True,
 ) -> WrittenReport:
     """Read the runs (all, or ``run_ids``) from the database at ``url`` and write the
-    report into ``out``, with the robots figure unless ``robots`` is False. Bad input
-    raises ``ValueError`` naming ``--db``, ``--runs`` or ``--out``, before anything is
-    written."""
+    report into ``out``, with the robots figure unless ``robots`` is False; ``study_id``
+    selects a study's runs, ``by`` the config keys that make the conditions. Bad input
+    raises ``ValueError`` naming ``--db``, ``--runs``, ``--study``, ``--by`` or ``--out``,
+    before anything is written."""
     target = Path(out)
     _check_out(target, force=force)
-    dataset = load_dataset(url, run_ids=run_ids)
-    conditions, files = build_report(dataset)
+    dataset = load_dataset(url, run_ids=run_ids, study_id=study_id)
+    conditions, files = build_report(dataset, by=by)
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
     try:

@@ -156,19 +156,38 @@ def _conditions_table(conditions: Sequence[Condition]) -> list[str]:
     return lines
 
 
+def _p(value: float) -> str:
+    return "–" if not math.isfinite(value) else _g(value, 3)
+
+
 def _comparison_rows(comparisons: Sequence[Comparison]) -> list[str]:
     lines = [
-        "| first | second | at | runs | mean first | mean second | U | p | A12 | effect |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| first | second | at | runs | mean first | mean second | U | p | p (Holm) | A12 "
+        "| effect | pairs | Wilcoxon p | Wilcoxon p (Holm) |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for c in comparisons:
         lines.append(
             f"| {_cell(c.first)} | {_cell(c.second)} | {_at(c.axis, c.at)} "
             f"| {len(c.first_values)} vs {len(c.second_values)} "
             f"| {_g(mean_ci(c.first_values).mean)} | {_g(mean_ci(c.second_values).mean)} "
-            f"| {_g(c.u)} | {_g(c.p, 3)} | {c.a12:.3f} | {c.magnitude} |"
+            f"| {_g(c.u)} | {_g(c.p, 3)} | {_p(c.p_holm)} | {c.a12:.3f} | {c.magnitude} "
+            f"| {c.pairs} | {_p(c.paired_p)} | {_p(c.paired_p_holm)} |"
         )
     return lines
+
+
+MIN_RUNS: Final = 3
+"""Fewer runs than this in a condition: its tests can hardly reach significance."""
+
+
+def _few_runs(conditions: Sequence[Condition]) -> list[str]:
+    few = [c for c in conditions if len(c.runs) < MIN_RUNS]
+    return [
+        f"**Warning:** {_cell(c.label)} has {len(c.runs)} run{'s' if len(c.runs) != 1 else ''}"
+        f" (fewer than {MIN_RUNS}): its tests have almost no power."
+        for c in few
+    ] + ([""] if few else [])
 
 
 def _comparisons(conditions: Sequence[Condition]) -> list[str]:
@@ -182,9 +201,12 @@ def _comparisons(conditions: Sequence[Condition]) -> list[str]:
         "both conditions reached. U is scipy's statistic for the first condition. A12 "
         "(Vargha-Delaney) is the probability that a run of the first condition ends higher "
         "than a run of the second: 0.5 is no difference; the effect is negligible below "
-        "0.56 (above 0.44), small from 0.56, medium from 0.64, large from 0.71. p-values "
-        "are not corrected for multiple comparisons.",
+        "0.56 (above 0.44), small from 0.56, medium from 0.64, large from 0.71. Runs of "
+        "equal seeds start from the same initial robots, so where seeds pair the runs a "
+        "two-sided Wilcoxon signed-rank test over the pairs is given too. Holm's correction "
+        "adjusts the p-values over the comparisons of each table.",
         "",
+        *_few_runs(conditions),
     ]
     for metric in _COMPARED:
         for axis in AXES:

@@ -521,7 +521,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     from robofarm.analysis import format_run_ids, parse_run_ids, write_report
 
     run_ids = None if args.runs is None else parse_run_ids(args.runs)
-    report = write_report(url=args.db, out=args.out, run_ids=run_ids, force=args.force)
+    by = None if args.by is None else [key.strip() for key in args.by.split(",") if key.strip()]
+    report = write_report(
+        url=args.db, out=args.out, run_ids=run_ids, study_id=args.study, by=by, force=args.force
+    )
     line = (
         f"wrote {report.out / 'summary.md'}, generations.csv and {len(report.files) - 2} "
         f"figures: {report.runs} runs in {report.conditions} conditions"
@@ -735,6 +738,13 @@ def build_parser() -> argparse.ArgumentParser:
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
     )
     report.add_argument("--runs", help="run ids like 1,2,5-9 (default: every run)")
+    report.add_argument("--study", type=_positive_int, help="a study's runs (with --runs: of it)")
+    report.add_argument(
+        "--by",
+        metavar="KEY[,KEY]",
+        help="config keys that make the conditions (default: the studies' factors, else "
+        "the keys that differ, budget keys aside)",
+    )
     report.add_argument("--out", default="report", help="directory to write (default report/)")
     report.add_argument(
         "--force",

@@ -95,3 +95,14 @@ def test_status_cancel_and_resume(workdir: Path) -> None:
     assert "nothing to resume" in again.stdout and again.heavy == []
     cancel = probe(workdir, "study", "cancel", "1", "--db", url)
     assert "nothing to cancel" in cancel.stdout
+
+
+def test_report_names_a_missing_study_and_a_bad_by(workdir: Path) -> None:
+    url = f"sqlite:///{workdir / 's.sqlite'}"
+    path = workdir / "tiny.toml"
+    path.write_text(TOML)
+    assert probe(workdir, "study", "create", str(path), "--db", url).returncode == 0
+    missing = probe(workdir, "report", "--study", "7", "--db", url, "--out", str(workdir / "r"))
+    assert missing.returncode == 2 and "--study: no study 7" in missing.stderr
+    assert missing.heavy == []
+    assert not (workdir / "r").exists()
