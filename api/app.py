@@ -12,10 +12,12 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request, status
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
 
 from robofarm import db
+from robofarm.api.guard import BodyGuard, validation_error
 from robofarm.api.media import MediaStore, default_media_dir
 from robofarm.api.ratelimit import RateLimited, RateLimiter
 from robofarm.api.routes import api_router
@@ -70,6 +72,8 @@ def create_app(
     app.state.settings = rules
     app.state.rate_limiter = RateLimiter(per_minute=rules.runs_per_minute)
     app.add_exception_handler(RateLimited, _rate_limited)
+    app.add_middleware(BodyGuard, max_body_bytes=rules.max_body_bytes)  # 413, strict JSON
+    app.add_exception_handler(RequestValidationError, validation_error)  # no huge echoes
     app.state.sessions = db.session_factory(engine)
     app.state.media = store
     app.include_router(api_router)

@@ -9,7 +9,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, StrictInt
 
 RunStatus = Literal["queued", "running", "finished", "failed", "cancelled"]
 """``db.RUN_STATUSES`` as a type, so that ``?status=`` is validated and documented (a test
@@ -46,7 +46,9 @@ class RunCreate(BaseModel):
     overrides: dict[str, JsonValue] = Field(
         default_factory=dict, description="config keys over the preset, dotted for nesting"
     )
-    seed: int | None = Field(None, description="the run's seed (default: the preset's, 0)")
+    seed: StrictInt | None = Field(
+        None, description="the run's seed (default: the preset's, 0); a JSON integer"
+    )
     name: str | None = Field(None, max_length=200, description="a label for the run")
 
 

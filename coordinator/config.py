@@ -13,10 +13,18 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from robofarm.coordinator.limits import Limits
 from robofarm.worker.presets import PRESETS
+
+
+def _not_a_bool(value: object) -> object:
+    """JSON ``true`` is no count: pydantic would read it as 1 (``{"seed": false}`` as seed
+    0), so booleans are refused where a whole number is meant."""
+    if isinstance(value, bool):
+        raise ValueError(f"must be a whole number, not a boolean ({str(value).lower()})")
+    return value
 
 
 class MutationConfig(BaseModel):
@@ -27,6 +35,8 @@ class MutationConfig(BaseModel):
     p_remove: float = Field(0.45, ge=0.0, le=1.0)
     p_toggle_phase: float = Field(0.10, ge=0.0, le=1.0)
     max_changed: int = Field(3, ge=1, le=20)
+
+    _no_bool = field_validator("max_changed", mode="before")(lambda v: _not_a_bool(v))
 
     @model_validator(mode="after")
     def _probabilities_sum_to_one(self) -> MutationConfig:
@@ -62,6 +72,19 @@ class RunConfig(BaseModel):
     min_initial_size: int = Field(15, ge=1, le=200)
     max_size: int = Field(20, ge=2, le=200)
     mutation: MutationConfig = MutationConfig()
+
+    _no_bool = field_validator(
+        "seed",
+        "population_size",
+        "offspring_size",
+        "tournament_size",
+        "learning_budget",
+        "max_evaluations",
+        "generations",
+        "min_initial_size",
+        "max_size",
+        mode="before",
+    )(lambda v: _not_a_bool(v))
 
     @model_validator(mode="after")
     def _consistent(self) -> RunConfig:
