@@ -21,6 +21,7 @@ from sqlalchemy import URL
 from robofarm.analysis.conditions import Condition, group_conditions
 from robofarm.analysis.figures import FIGURES, render
 from robofarm.analysis.load import Dataset, load_dataset
+from robofarm.analysis.plots import PLOT_FILES, BandKind, plot_files
 from robofarm.analysis.stats import evaluation_grid
 from robofarm.analysis.summary import summary_markdown
 from robofarm.analysis.table import generations_csv
@@ -38,7 +39,12 @@ __all__ = [
 DEFAULT_OUT: Final = "report"
 SUMMARY_FILE: Final = "summary.md"
 CSV_FILE: Final = "generations.csv"
-REPORT_FILES: Final = (SUMMARY_FILE, CSV_FILE, *(figure.filename for figure in FIGURES))
+REPORT_FILES: Final = (
+    SUMMARY_FILE,
+    CSV_FILE,
+    *(figure.filename for figure in FIGURES),
+    *PLOT_FILES,
+)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -57,19 +63,20 @@ class WrittenReport:
 
 
 def build_report(
-    dataset: Dataset, *, by: Sequence[str] | None = None
-) -> tuple[tuple[Condition, ...], dict[str, str]]:
+    dataset: Dataset, *, by: Sequence[str] | None = None, band: BandKind = "std"
+) -> tuple[tuple[Condition, ...], dict[str, str | bytes]]:
     """The conditions and every file's text, by file name: a pure function of the
     dataset, so the same database gives byte-identical files. Runs are grouped by ``by``
     (``--by``), else by their studies' factors, else by the keys that vary between them."""
     conditions = group_conditions(dataset.runs, by=by if by is not None else dataset.factors)
     grid = evaluation_grid(dataset.runs)
-    files = {
+    files: dict[str, str | bytes] = {
         SUMMARY_FILE: summary_markdown(dataset, conditions),
         CSV_FILE: generations_csv(conditions),
     }
     for figure in FIGURES:
         files[figure.filename] = render(conditions, figure, grid=grid)
+    files.update(plot_files(conditions, band=band))  # the paper's four panels, matplotlib
     return conditions, files
 
 
@@ -104,18 +111,20 @@ def write_report(
     run_ids: Sequence[int] | None = None,
     study_id: int | None = None,
     by: Sequence[str] | None = None,
+    band: BandKind = "std",
     force: bool = False,
     robots: bool = True,
 ) -> WrittenReport:
     """Read the runs (all, or ``run_ids``) from the database at ``url`` and write the
     report into ``out``, with the robots figure unless ``robots`` is False; ``study_id``
-    selects a study's runs, ``by`` the config keys that make the conditions. Bad input
+    selects a study's runs, ``by`` the config keys that make the conditions, ``band``
+    the spread of ``figure.pdf``/``.png``/``.svg`` (standard deviation or 95 % CI). Bad input
     raises ``ValueError`` naming ``--db``, ``--runs``, ``--study``, ``--by`` or ``--out``,
     before anything is written."""
     target = Path(out)
     _check_out(target, force=force)
     dataset = load_dataset(url, run_ids=run_ids, study_id=study_id)
-    conditions, files = build_report(dataset, by=by)
+    conditions, files = build_report(dataset, by=by, band=band)
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
     try:

@@ -227,7 +227,14 @@ def _comparisons(conditions: Sequence[Condition]) -> list[str]:
 
 
 def _figures() -> list[str]:
-    lines = ["## Figures", ""]
+    lines = [
+        "## Figures",
+        "",
+        "The paper's four panels ([PDF](figure.pdf), [SVG](figure.svg)):",
+        "",
+        "![the paper's four panels](figure.png)",
+        "",
+    ]
     for figure in FIGURES:
         lines += [f"![{figure.title}]({figure.filename})", ""]
     return lines

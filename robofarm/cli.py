@@ -523,11 +523,18 @@ def cmd_report(args: argparse.Namespace) -> int:
     run_ids = None if args.runs is None else parse_run_ids(args.runs)
     by = None if args.by is None else [key.strip() for key in args.by.split(",") if key.strip()]
     report = write_report(
-        url=args.db, out=args.out, run_ids=run_ids, study_id=args.study, by=by, force=args.force
+        url=args.db,
+        out=args.out,
+        run_ids=run_ids,
+        study_id=args.study,
+        by=by,
+        band=args.band,
+        force=args.force,
     )
     line = (
-        f"wrote {report.out / 'summary.md'}, generations.csv and {len(report.files) - 2} "
-        f"figures: {report.runs} runs in {report.conditions} conditions"
+        f"wrote {report.out / 'summary.md'}, generations.csv, {len(report.files) - 5} "
+        f"SVG figures and the paper's four panels as figure.pdf, .png and .svg: "
+        f"{report.runs} runs in {report.conditions} conditions"
     )
     if report.in_progress:
         line += f" (still in progress: {format_run_ids(report.in_progress)})"
@@ -744,6 +751,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEY[,KEY]",
         help="config keys that make the conditions (default: the studies' factors, else "
         "the keys that differ, budget keys aside)",
+    )
+    report.add_argument(
+        "--band",
+        choices=["std", "ci"],
+        default="std",
+        help="the figure's spread: standard deviation (the paper's, default) or 95 %% CI",
     )
     report.add_argument("--out", default="report", help="directory to write (default report/)")
     report.add_argument(

@@ -127,8 +127,9 @@ def test_the_installed_command_writes_a_report(study_url: str, tmp_path: Path) -
     done = run_cli("report", "--db", study_url, "--runs", "1-4", "--out", str(tmp_path / "r"))
     assert done.returncode == 0, done.stderr
     assert done.stdout == (
-        f"wrote {tmp_path / 'r' / 'summary.md'}, generations.csv and 6 figures: "
-        "4 runs in 2 conditions; the best robots at 0, 10 and 100 % of the search in robots.png\n"
+        f"wrote {tmp_path / 'r' / 'summary.md'}, generations.csv, 6 SVG figures and the "
+        "paper's four panels as figure.pdf, .png and .svg: 4 runs in 2 conditions; "
+        "the best robots at 0, 10 and 100 % of the search in robots.png\n"
     )
 
 

@@ -1,0 +1,191 @@
+"""The paper's figure, drawn with matplotlib: four panels, as its figures 4 and 5.
+
+Best fitness so far over generations and over function evaluations (top), the paper's
+diversity (top-down tree edit distance) over both (bottom); each condition's mean with a
+band of one standard deviation (the paper's, ``band="std"``) or its 95 % t-interval
+(``"ci"``). Best-so-far only changes when a better robot is found, so it is drawn as steps,
+not as lines that would invent values between generations. Axes start at 0, so that
+curves of different conditions are compared by height, not by a zoomed-in offset. Each
+condition runs to its own end (without learning a run goes 30 times as many generations
+for the same budget); the last point every condition reaches, where the tests are made,
+is marked, and each curve's end value is written beside it.
+
+Written as PDF (for a paper), PNG (for a screen) and SVG (for the web), all from one
+``matplotlib.figure.Figure`` (no pyplot, no global state), with their timestamps left out
+so the same database gives the same files.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Final, Literal
+
+import matplotlib as mpl
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from robofarm.analysis.compare import Axis, common_end
+from robofarm.analysis.conditions import Condition, format_value
+from robofarm.analysis.load import FloatArray
+from robofarm.analysis.stats import Band, evaluation_grid, over_evaluations, over_generations
+
+__all__ = ["BANDS", "PANELS", "PLOT_FILES", "BandKind", "Panel", "paper_figure", "plot_files"]
+
+BandKind = Literal["std", "ci"]
+BANDS: Final[tuple[BandKind, ...]] = ("std", "ci")
+PLOT_FILES: Final = ("figure.pdf", "figure.png", "figure.svg")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Panel:
+    metric: str
+    axis: Axis
+    title: str
+    y_label: str
+    steps: bool
+
+
+PANELS: Final = (
+    Panel(
+        metric="best_so_far",
+        axis="generation",
+        title="Performance over generations",
+        y_label="best fitness so far (m)",
+        steps=True,
+    ),
+    Panel(
+        metric="best_so_far",
+        axis="evaluations",
+        title="Performance over function evaluations",
+        y_label="best fitness so far (m)",
+        steps=True,
+    ),
+    Panel(
+        metric="diversity_paper",
+        axis="generation",
+        title="Diversity over generations",
+        y_label="mean tree edit distance (paper)",
+        steps=False,
+    ),
+    Panel(
+        metric="diversity_paper",
+        axis="evaluations",
+        title="Diversity over function evaluations",
+        y_label="mean tree edit distance (paper)",
+        steps=False,
+    ),
+)
+"""The paper's four panels, in reading order (2 x 2)."""
+
+
+def readable_label(condition: Condition) -> str:
+    """``elitist, learning 30`` rather than ``survivor_selection=elitist, ...``: the two
+    keys of the paper in its words, any other key as ``key value``."""
+    if not condition.keys:
+        return "all runs"
+    parts = []
+    for key, value in zip(condition.keys, condition.values, strict=True):
+        if key == "survivor_selection":
+            parts.append(format_value(value))
+        elif key == "learning_budget":
+            parts.append("no learning" if value == 1 else f"learning {format_value(value)}")
+        else:
+            parts.append(f"{key.replace('_', ' ')} {format_value(value)}")
+    return ", ".join(parts)
+
+
+def _band(condition: Condition, panel: Panel) -> Band:
+    if panel.axis == "generation":
+        return over_generations(condition, panel.metric)
+    return over_evaluations(condition, panel.metric, grid=evaluation_grid(condition.runs))
+
+
+def _spread(band: Band, kind: BandKind) -> tuple[FloatArray, FloatArray]:
+    if kind == "ci":
+        return band.low, band.high
+    spread = np.nan_to_num(band.std)
+    return band.mean - spread, band.mean + spread
+
+
+def _draw(ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKind) -> None:
+    colours = mpl.color_sequences["tab10"]
+    for index, condition in enumerate(conditions):
+        band = _band(condition, panel)
+        keep = np.isfinite(band.mean)
+        if not keep.any():
+            continue
+        x, mean = band.x[keep], band.mean[keep]
+        low, high = (values[keep] for values in _spread(band, kind))
+        colour = colours[index % len(colours)]
+        step: Literal["post"] | None = "post" if panel.steps else None
+        if step is not None:
+            ax.step(x, mean, where="post", color=colour, label=readable_label(condition))
+        else:
+            ax.plot(x, mean, color=colour, label=readable_label(condition))
+        ax.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0, step=step)
+        ax.annotate(
+            f"{mean[-1]:.3g}",
+            (float(x[-1]), float(mean[-1])),
+            xytext=(3, 0),
+            textcoords="offset points",
+            color=colour,
+            fontsize=7,
+            va="center",
+        )
+    runs = [run for condition in conditions for run in condition.runs]
+    end = common_end(runs, panel.metric, panel.axis)
+    if math.isfinite(end) and end > 0:
+        ax.axvline(end, color="0.4", linestyle="--", linewidth=0.8)
+        ax.annotate(
+            "common end",
+            (end, 1.0),
+            xycoords=("data", "axes fraction"),
+            xytext=(2, -10),
+            textcoords="offset points",
+            fontsize=7,
+            color="0.3",
+        )
+    ax.set_xlim(left=0)
+    ax.set_ylim(bottom=0)
+    ax.set_title(panel.title, fontsize=10)
+    ax.set_xlabel("generation" if panel.axis == "generation" else "function evaluations")
+    ax.set_ylabel(panel.y_label)
+    ax.grid(True, linewidth=0.3)
+
+
+def paper_figure(conditions: Sequence[Condition], *, band: BandKind = "std") -> Figure:
+    """The four panels for ``conditions``, one legend for all."""
+    if band not in BANDS:
+        raise ValueError(f"band: must be one of {', '.join(BANDS)}, got {band!r}")
+    if not conditions:
+        raise ValueError("conditions: need at least one condition")
+    figure = Figure(figsize=(11, 8), layout="constrained")
+    axes = figure.subplots(2, 2)
+    for ax, panel in zip(axes.flat, PANELS, strict=True):
+        _draw(ax, conditions, panel, band)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    spread = "± one standard deviation" if band == "std" else "95 % confidence interval"
+    figure.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4))
+    figure.suptitle(f"Mean of each condition's runs, {spread}", fontsize=11)
+    return figure
+
+
+def plot_files(conditions: Sequence[Condition], *, band: BandKind = "std") -> dict[str, bytes]:
+    """``figure.pdf``, ``figure.png`` and ``figure.svg``: the same figure, byte-identical
+    for the same data (no timestamps, a fixed SVG id salt)."""
+    figure = paper_figure(conditions, band=band)
+    out: dict[str, bytes] = {}
+    with mpl.rc_context({"svg.hashsalt": "robofarm", "svg.fonttype": "none"}):
+        for name, metadata in (
+            ("figure.pdf", {"CreationDate": None, "ModDate": None}),
+            ("figure.png", {"Software": None}),
+            ("figure.svg", {"Date": None}),
+        ):
+            buffer = io.BytesIO()
+            figure.savefig(buffer, format=name.rsplit(".", 1)[1], metadata=metadata, dpi=150)
+            out[name] = buffer.getvalue()
+    return out
