@@ -199,12 +199,41 @@ def _issues(error: ValidationError) -> list[ConfigIssue]:
     ]
 
 
+MAX_VALUE_DEPTH = 32
+"""How deep a config value may nest: no field goes past two levels, and a deeper value
+would only cost recursion (copying, validating) before being refused anyway."""
+
+
 def parse_value(text: str) -> Any:
-    """A ``--set`` value: JSON when it parses (numbers, null, true), else the plain string."""
+    """A ``--set`` value: JSON when it parses (numbers, null, true), else the plain string.
+    Raises ``ConfigError`` for JSON nested too deep or an integer Python cannot convert."""
     try:
-        return json.loads(text)
+        value = json.loads(text)
     except json.JSONDecodeError:
         return text
+    except RecursionError:
+        raise ConfigError(f"nested more than {MAX_VALUE_DEPTH} levels") from None
+    except ValueError:  # an integer of more than 4,300 digits
+        raise ConfigError("an integer of more than 4,300 digits") from None
+    if _depth(value) > MAX_VALUE_DEPTH:
+        raise ConfigError(f"nested more than {MAX_VALUE_DEPTH} levels")
+    return value
+
+
+def _depth(value: object) -> int:
+    """Nesting depth of a JSON value (0 for a scalar), without recursion."""
+    deepest = 0
+    stack: list[tuple[object, int]] = [(value, 0)]
+    while stack:
+        item, level = stack.pop()
+        deepest = max(deepest, level)
+        if level > MAX_VALUE_DEPTH:
+            break
+        if isinstance(item, dict):
+            stack.extend((child, level + 1) for child in item.values())
+        elif isinstance(item, list | tuple):
+            stack.extend((child, level + 1) for child in item)
+    return deepest
 
 
 def build_config(
@@ -226,6 +255,9 @@ def build_config(
     data: dict[str, Any] = json.loads(json.dumps(PRESET_OVERRIDES[preset]))
     for source in (base or {}, overrides or {}):
         for key, value in source.items():
+            if _depth(value) > MAX_VALUE_DEPTH:
+                rule = f"nested more than {MAX_VALUE_DEPTH} levels"
+                raise ConfigError.of([ConfigIssue(tuple(key.split(".")), rule)])
             target = data
             parts = key.split(".")
             for part in parts[:-1]:

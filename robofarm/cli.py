@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import shlex
 import signal
@@ -18,7 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn
 
 import numpy as np
-from sqlalchemy.exc import OperationalError
+from sqlalchemy.exc import DatabaseError, OperationalError
 
 from robofarm import robot
 from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
@@ -50,7 +51,9 @@ def _whole_number(minimum: int) -> Callable[[str], int]:
         except ValueError:
             value = minimum - 1
         if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be a whole number >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(
+                f"must be a whole number >= {minimum}, got {text[:40]!r}"
+            )
         return value
 
     return parse
@@ -61,12 +64,13 @@ _positive_int = _whole_number(1)
 
 
 def _positive_float(text: str) -> float:
+    """A finite number > 0: ``inf`` (a trial that never ends) or ``nan`` is refused."""
     try:
         value = float(text)
     except ValueError:
         value = 0.0
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    if not (value > 0 and math.isfinite(value)):
+        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text[:40]!r}")
     return value
 
 
@@ -129,7 +133,7 @@ def read_params(text: str, expected: int) -> tuple[float, ...]:
             raise UsageError(f"--params: {text}: cannot read ({error.strerror})") from None
     try:
         values = json.loads(source)
-    except json.JSONDecodeError:
+    except (ValueError, RecursionError):  # not JSON, an endless integer, nested too deep
         raise UsageError("--params: must be a JSON list of numbers") from None
     if not isinstance(values, list) or not all(
         isinstance(v, int | float) and not isinstance(v, bool) for v in values
@@ -906,6 +910,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
         sys.stderr.write(f"robofarm: error: database: {reason}\n")
         return 1
+    except DatabaseError as error:  # not a database at all (a corrupted or foreign file)
+        from robofarm.dbname import shown
+
+        reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
+        url = shown(getattr(args, "db", None))
+        sys.stderr.write(f"robofarm: error: database {url}: {reason}\n")
+        return USAGE_ERROR
     except RunCancelled as error:
         sys.stderr.write(f"robofarm: {error}\n")
         return 0

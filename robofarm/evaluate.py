@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import time
+from collections.abc import Callable
+
 import numpy as np
 from tqdm import tqdm
 
 from robofarm import robot
 from robofarm.worker.learnable import learn_built
-from robofarm.worker.learning import LearningSettings
+from robofarm.worker.learning import LearningResult, LearningSettings, Sample
 from robofarm.worker.presets import PhysicsPreset
 from robofarm.worker.simulation import simulator_for
 
@@ -44,9 +47,14 @@ def evaluate_command(
         return result.fitness
 
     try:
-        outcome = learn_built(
-            objective, x0, robot=sim.robot, settings=LearningSettings(budget=learn), seed=seed
-        )
+        if body.hinge_count == 0:
+            # Nothing to control, so nothing to learn: the passive body's one trial, as
+            # fitness, and no learning samples (a run records it as docs/schema.md says).
+            outcome = _passive(objective, x0)
+        else:
+            outcome = learn_built(
+                objective, x0, robot=sim.robot, settings=LearningSettings(budget=learn), seed=seed
+            )
     finally:
         bar.close()
     curve = [s.fitness for s in outcome.samples]
@@ -81,6 +89,12 @@ def evaluate_command(
     ]
     if body.unbuilt:
         lines.insert(1, f"note: {robot.describe_unbuilt(body.unbuilt)}")
+    if body.hinge_count == 0:
+        asked = f" (--learn {learn} ignored)" if learn > 1 else ""
+        lines.append(
+            f"no hinges built: the passive body cannot move, fitness 0 as in a run, nothing "
+            f"to learn{asked}"
+        )
     if len(curve) > 1:
         lines.append("sample  fitness   best so far")
         rows = enumerate(zip(curve, best_so_far, strict=True))
@@ -101,3 +115,16 @@ def evaluate_command(
     lines.append(f"fitness: {outcome.best_fitness:.4f} m")
     report["text"] = "\n".join(lines)
     return report
+
+
+def _passive(objective: Callable[[np.ndarray], float], x0: tuple[float, ...]) -> LearningResult:
+    """One trial with the genome's own parameters, as a learning outcome of one sample."""
+    started = time.perf_counter()
+    fitness = objective(np.asarray(x0, dtype=np.float64))
+    return LearningResult(
+        best_fitness=fitness,
+        best_params=tuple(x0),
+        samples=(Sample(params=tuple(x0), fitness=fitness),),
+        simulation_seconds=time.perf_counter() - started,
+        optimizer_seconds=0.0,
+    )

@@ -25,7 +25,10 @@ def parse_sets(items: Sequence[str]) -> dict[str, Any]:
         key, sep, value = item.partition("=")
         if not sep or not key:
             raise ConfigError(f"--set {item!r}: expected key=value")
-        out[key.strip()] = parse_value(value.strip())
+        try:
+            out[key.strip()] = parse_value(value.strip())
+        except ConfigError as error:
+            raise ConfigError(f"--set {key.strip()}: {error}") from None
     return out
 
 
@@ -39,6 +42,10 @@ def read_config_file(path: str | None) -> dict[str, Any]:
         raise ConfigError(f"{path}: cannot read ({error.strerror})") from None
     except json.JSONDecodeError as error:
         raise ConfigError(f"{path}: not valid JSON (line {error.lineno}: {error.msg})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deep") from None
+    except ValueError:  # an integer of more than 4,300 digits
+        raise ConfigError(f"{path}: holds an integer of more than 4,300 digits") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: must hold a JSON object of config keys")
     return data

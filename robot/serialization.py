@@ -56,6 +56,12 @@ def dumps(genome: Genome, *, indent: int | None = None) -> str:
     return json.dumps(to_dict(genome), indent=indent)
 
 
+TOO_DEEP = (
+    "nested too deep: modules chained hundreds of levels deep are past any body the "
+    "builder makes (it builds 21 modules at most)"
+)
+
+
 def loads(text: str) -> Genome:
     """Parse and validate the text of a genome."""
     try:
@@ -64,7 +70,14 @@ def loads(text: str) -> Genome:
         raise GenomeError(
             "genome", f"not valid JSON (line {error.lineno}, column {error.colno}: {error.msg})"
         ) from None
-    return from_dict(data)
+    except RecursionError:
+        raise GenomeError("genome", TOO_DEEP) from None
+    except ValueError:  # Python refuses to convert integers of more than 4,300 digits
+        raise GenomeError("genome", "holds an integer of more than 4,300 digits") from None
+    try:
+        return from_dict(data)
+    except RecursionError:
+        raise GenomeError("genome", TOO_DEEP) from None
 
 
 def from_dict(data: object) -> Genome:
