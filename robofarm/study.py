@@ -187,6 +187,11 @@ def parse_design(data: Mapping[str, Any]) -> StudyDesign:
     if count > _MAX_RUNS:
         raise StudyError("seeds", f"the design makes {count} runs, more than {_MAX_RUNS}")
     design = StudyDesign(name=name, preset=preset, seeds=seeds, base=base, factors=factors)
+    for condition in design.conditions:
+        if len(condition.label) > 200:  # runs.condition holds 200 characters
+            raise StudyError(
+                "factors", f"a condition's label is over 200 characters: {condition.label[:60]}..."
+            )
     design.runs()  # every condition's config validated now, with the design's field named
     return design
 

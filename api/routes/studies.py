@@ -7,9 +7,9 @@ Like ``POST /runs``, creating only writes ``queued`` runs; the coordinator besid
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Path, status
+from fastapi import APIRouter, HTTPException, Path, Query, status
 from fastapi.exceptions import RequestValidationError
 from sqlalchemy.orm import Session
 
@@ -112,3 +112,21 @@ def cancel_study(study_id: StudyId, session: SessionDep) -> StudyPublic:
     db.cancel_study(session, study.id)
     session.commit()
     return _public(study_progress(session, study))
+
+
+@router.get("/{study_id}/curves", responses=NO_STUDY)
+def study_curves(
+    study_id: StudyId,
+    session: SessionDep,
+    band: Annotated[
+        Literal["std", "ci"], Query(description="spread: standard deviation or 95 % CI")
+    ] = "std",
+) -> dict[str, Any]:
+    """Each condition's mean and spread of best-so-far and of the paper's diversity over
+    generations and over evaluations (``x``, ``mean``, ``low``, ``high``; null where no
+    run has a value), its runs' ids, and the tests of best-so-far at the last generation
+    both conditions of a pair reached (Mann-Whitney with A12, Wilcoxon over the pairs that
+    seeds make, Holm-corrected): the dashboard's study view, the report's numbers."""
+    from robofarm.analysis.live import study_curves as curves
+
+    return curves(session, _study_or_404(session, study_id), spread=band)

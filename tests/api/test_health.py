@@ -45,6 +45,7 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
         "/studies",
         "/studies/{study_id}",
         "/studies/{study_id}/cancel",
+        "/studies/{study_id}/curves",
     }
     assert set(paths["/runs"]) == {"get", "post"}
     mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import pytest
 from fastapi.testclient import TestClient
 
 from robofarm import db
@@ -86,6 +87,34 @@ def test_progress_after_the_runs_are_driven(
         assert condition["evaluations"] == condition["max_evaluations"]
         assert all(run["best_so_far"] is not None for run in condition["runs"])
         assert all(run["generation"] == run["last_generation"] == 2 for run in condition["runs"])
+
+    # the live curves: each condition's mean over its runs, the spread std or (wider) CI
+    curves = client.get(f"/studies/{study['id']}/curves").json()
+    ci = client.get(f"/studies/{study['id']}/curves", params={"band": "ci"}).json()
+    assert [c["label"] for c in curves["conditions"]] == ["learning_budget=2", "learning_budget=1"]
+    for condition, wide in zip(curves["conditions"], ci["conditions"], strict=True):
+        gens = [client.get(f"/runs/{run}/generations").json() for run in condition["runs"]]
+        best = condition["curves"]["best_so_far"]["generation"]
+        assert best["x"] == [0.0, 1.0, 2.0]
+        for g in range(3):
+            values = [run[g]["best_so_far"] for run in gens]
+            assert best["mean"][g] == pytest.approx(sum(values) / 2)
+            half = abs(values[0] - values[1]) / 2  # the std of two values, x sqrt(2)
+            assert best["high"][g] - best["mean"][g] == pytest.approx(half * 2**0.5)
+            width = wide["curves"]["best_so_far"]["generation"]
+            assert width["high"][g] - width["low"][g] >= best["high"][g] - best["low"][g]
+        evals = condition["curves"]["diversity_paper"]["evaluations"]
+        assert evals["x"][-1] == condition_max(done, condition["label"])
+    (test,) = curves["tests"]
+    assert test["at_generation"] == 2 and test["pairs"] == 2
+    assert 0 <= test["p"] <= test["p_holm"] <= 1
+    assert client.get(f"/studies/{study['id']}/curves", params={"band": "iqr"}).status_code == 422
+
+
+def condition_max(study: dict[str, Any], label: str) -> float:
+    """The evaluations a run of the condition ends at (every run of it alike)."""
+    (condition,) = [c for c in study["conditions"] if c["label"] == label]
+    return float(condition["runs"][0]["max_evaluations"])
 
 
 def test_cancel_cancels_every_live_run(client: TestClient) -> None:

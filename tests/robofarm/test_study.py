@@ -100,6 +100,7 @@ def test_paper_study_preset_is_the_papers_2x2_with_12_seeds() -> None:
             "[base]",
         ),
         ({"base": {"seed": 3}}, "base.seed", "seeds"),
+        ({"factors": {"terrain": ["flat" * 60, "rough"]}}, "factors", "over 200 characters"),
         ({"seeds": []}, "seeds", "non-empty"),
         ({"seeds": [1, -1]}, "seeds", "-1"),
         ({"seeds": [1, 1]}, "seeds", "differ"),
