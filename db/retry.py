@@ -26,7 +26,7 @@ from sqlalchemy.exc import DisconnectionError, InterfaceError, OperationalError
 
 from robofarm.db.errors import TransientError
 
-__all__ = ["RETRIED_ERRORS", "is_transient", "with_retries"]
+__all__ = ["DEFAULT_PATIENCE_SECONDS", "RETRIED_ERRORS", "is_transient", "reason", "with_retries"]
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -48,48 +48,76 @@ def is_transient(error: BaseException) -> bool:
     return not any(text in message for text in _PERMANENT_SQLITE)
 
 
+DEFAULT_PATIENCE_SECONDS: Final = 90.0
+"""How long ``with_retries`` keeps retrying by default: longer than a coordinator's
+60-s lease, so a database outage that short costs a run nothing but time (the heartbeat's
+lease and every write just wait it out)."""
+
+
+def reason(error: BaseException) -> str:
+    """The driver's first line for ``error``: what went wrong, without SQLAlchemy's copy
+    of the statement and its parameters (a whole INSERT of samples, for a lock)."""
+    cause = getattr(error, "orig", None) or error
+    text = str(cause).strip()
+    return (text.splitlines() or [type(cause).__name__])[0][:300]
+
+
 def with_retries(
     fn: Callable[[], T],
     *,
-    attempts: int = 6,
+    attempts: int | None = None,
     delay: float = 0.5,
     backoff: float = 2.0,
     max_delay: float = 10.0,
+    patience: float = DEFAULT_PATIENCE_SECONDS,
     sleep: Callable[[float], None] = time.sleep,
 ) -> T:
     """Call ``fn()`` until it succeeds, retrying transient database errors.
 
     Waits ``delay`` seconds after the first failure, multiplied by ``backoff`` after each
-    further one (capped at ``max_delay``): the defaults wait 0.5, 1, 2, 4, 8 s, about 15 s
-    in all, which covers a PostgreSQL restart. Other exceptions propagate at once. After
-    ``attempts`` failures raises ``TransientError`` chained to the last error.
+    further one (capped at ``max_delay``): 0.5, 1, 2, 4, 8, 10, 10, ... s. By default it
+    retries until the waits add up to ``patience`` seconds (90: a PostgreSQL restart or
+    an outage up to the lease length); ``attempts``, if given, bounds the calls instead.
+    Each retry logs one line, the driver's reason (never the SQL). Other exceptions
+    propagate at once. When it gives up it raises ``TransientError`` chained to the last
+    error.
     """
-    if isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1:
+    if attempts is not None and (
+        isinstance(attempts, bool) or not isinstance(attempts, int) or attempts < 1
+    ):
         raise ValueError(f"attempts: must be an integer >= 1, got {attempts!r}")
-    for name, value in (("delay", delay), ("backoff", backoff), ("max_delay", max_delay)):
+    for name, value in (
+        ("delay", delay),
+        ("backoff", backoff),
+        ("max_delay", max_delay),
+        ("patience", patience),
+    ):
         if not isinstance(value, int | float) or value < 0:
             raise ValueError(f"{name}: must be a number >= 0, got {value!r}")
     wait = float(delay)
-    for attempt in range(1, attempts):
+    waited = 0.0
+    attempt = 0
+    while True:
+        attempt += 1
+        last = attempt == attempts if attempts is not None else waited + wait > patience
         try:
             return fn()
         except RETRIED_ERRORS as error:
             if not is_transient(error):
                 raise
+            if last:
+                raise TransientError(
+                    f"database still failing after {attempt} attempts "
+                    f"({waited:.0f} s): {reason(error)}"
+                ) from error
+            of = f" of {attempts}" if attempts is not None else ""
             log.warning(
-                "transient database error (attempt %d of %d, retrying in %.2f s): %s",
+                "transient database error (attempt %d%s, retrying in %.2f s): %s",
                 attempt,
-                attempts,
+                of,
                 wait,
-                error,
+                reason(error),
             )
         sleep(wait)
+        waited += wait
         wait = min(wait * backoff, max_delay)
-    try:
-        return fn()
-    except RETRIED_ERRORS as error:
-        if not is_transient(error):
-            raise
-        raise TransientError(
-            f"database still failing after {attempts} attempts: {error}"
-        ) from error

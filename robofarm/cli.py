@@ -13,6 +13,7 @@ import os
 import shlex
 import signal
 import sys
+import time
 from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
@@ -23,6 +24,7 @@ from sqlalchemy.exc import DatabaseError, OperationalError
 
 from robofarm import robot
 from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
+from robofarm.db.errors import TransientError
 from robofarm.stopping import Stopped, received
 
 if TYPE_CHECKING:
@@ -354,13 +356,47 @@ def cmd_resume(args: argparse.Namespace) -> int:
         return 0
     if run.status in db.TERMINAL_RUN_STATUSES:
         raise UsageError(f"run {run.id}: is {run.status}, nothing to resume")
-    now = datetime.now(UTC)
-    if run.lease_expires_at is not None and run.lease_expires_at > now:
-        raise LeaseError(  # the coordinator's own words for it, checked again when it claims
-            f"run {run.id}: driven by {run.lease_owner} (lease until "
-            f"{run.lease_expires_at:%Y-%m-%d %H:%M:%S} UTC)"
-        )
+    _await_lease(sessions, run, args)
     return _drive_and_report(sessions, run.id, args)
+
+
+def _await_lease(sessions: SessionFactory, run: RunRow, args: argparse.Namespace) -> None:
+    """Return once ``run``'s lease is free to take: at once when it is free, expired, or
+    held by a dead process on this host (then expired here); with ``--wait`` after the
+    holder lets it expire; else ``LeaseError`` saying how long that will be."""
+    from robofarm import db
+    from robofarm.coordinator.takeover import Holder, expire_dead_lease
+    from robofarm.dbname import db_option
+
+    while True:
+        now = datetime.now(UTC)
+        if run.lease_expires_at is None or run.lease_expires_at <= now:
+            return
+        holder = Holder.parse(run.lease_owner)
+        owner = run.lease_owner
+        if holder is not None and owner is not None and holder.is_dead_here():
+            with sessions() as session:
+                expire_dead_lease(session, run.id, owner)
+                session.commit()
+            sys.stderr.write(
+                f"run {run.id}: its coordinator (pid {holder.pid} on this host) is gone: "
+                "taking over\n"
+            )
+            return
+        left = (run.lease_expires_at - now).total_seconds()
+        if not args.wait:
+            raise LeaseError(  # the coordinator's own words, checked again when it claims
+                f"run {run.id}: driven by {run.lease_owner} (lease until "
+                f"{run.lease_expires_at:%Y-%m-%d %H:%M:%S} UTC, in {math.ceil(left)} s); if "
+                f"that coordinator is gone, resume then, or now with `robofarm resume "
+                f"{run.id}{db_option(args.db)}{_farm_options(args)} --wait`"
+            )
+        time.sleep(min(max(left, 0.05), 1.0))
+        with sessions() as session:
+            fresh = db.get_run(session, run.id)
+        if fresh is None:
+            raise LeaseError(f"run {run.id}: no longer in the database")
+        run = fresh
 
 
 def _finished_summary(sessions: SessionFactory, run: RunRow) -> dict[str, object]:
@@ -694,6 +730,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     resume = sub.add_parser("resume", help="continue a run from the database")
     resume.add_argument("run", type=_seed, help="run id")
+    resume.add_argument(
+        "--wait",
+        action="store_true",
+        help="if another coordinator holds the run, wait until its lease expires",
+    )
     _add_db(resume)
     _add_farm(resume)
     resume.set_defaults(func=cmd_resume)
@@ -920,6 +961,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except RunCancelled as error:
         sys.stderr.write(f"robofarm: {error}\n")
         return 0
+    except TransientError as error:  # the database stayed down past every retry
+        sys.stderr.write(f"robofarm: error: {str(error).splitlines()[0]}\n")
+        return 1
     except (LeaseError, FarmError) as error:  # a state of the run or the farm, not a bug
         sys.stderr.write(f"robofarm: error: {error}\n")
         return 1
