@@ -77,11 +77,22 @@ def node_environment() -> dict[str, str]:
     return env
 
 
+RAY_WORKER_PORTS = (10002, 19999)
+"""Ray's default ``--min-worker-port`` and ``--max-worker-port``: a GCS port among them
+collides with the workers' own and ``ray start`` fails with a long traceback."""
+
+
 def check_port_free(port: int) -> None:
     """Ray's GCS listens on every interface; a port taken on any of them (here: Redis on
     127.0.0.1:6379) makes `ray start` fail after a long wait with a traceback."""
     if not 0 < port < 65536:
         raise NodeError(f"--port {port}: must be a port number 1-65535")
+    low, high = RAY_WORKER_PORTS
+    if low <= port <= high:
+        raise NodeError(
+            f"--port {port}: inside Ray's worker ports {low}-{high}, which its workers "
+            "take for themselves; give the head a port outside them (default 6379)"
+        )
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as probe:
         probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as servers bind
         try:
