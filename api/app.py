@@ -68,6 +68,11 @@ def create_app(
         summary="Evolve modular robots in MuJoCo: launch runs, watch progress and diversity.",
         lifespan=lifespan,
         description=rules.describe(),
+        # FastAPI's Swagger UI and ReDoc pages load their scripts from a CDN: blank on an
+        # offline farm, and a third party's script on this origin. The schema stays at
+        # /openapi.json (any OpenAPI viewer opens it).
+        docs_url=None,
+        redoc_url=None,
     )
     app.state.settings = rules
     app.state.rate_limiter = RateLimiter(per_minute=rules.runs_per_minute)

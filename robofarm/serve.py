@@ -216,7 +216,7 @@ def serve(
                     f"`robofarm coordinator{db_option(database_url)}`"
                 )
             shown = f"[{host}]" if ":" in host else host
-            _log(f"API on http://{shown}:{port} (OpenAPI docs at /docs)")
+            _log(f"API on http://{shown}:{port} (OpenAPI schema at /openapi.json)")
             try:
                 _run_server(app, sock, shutdown)
             finally:

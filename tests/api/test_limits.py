@@ -49,3 +49,10 @@ def test_settings_from_the_environment() -> None:
     assert ApiSettings.from_env({"ROBOFARM_MAX_BODY_BYTES": "100"}).max_body_bytes == 100
     with pytest.raises(ValueError, match="ROBOFARM_MAX_RUNS_PER_MINUTE='0': must be >= 1"):
         ApiSettings.from_env({"ROBOFARM_MAX_RUNS_PER_MINUTE": "0"})
+
+
+def test_no_page_loads_scripts_from_a_cdn(client: TestClient) -> None:
+    assert client.get("/docs").status_code == 404 and client.get("/redoc").status_code == 404
+    assert client.get("/openapi.json").status_code == 200
+    page = client.get("/").text
+    assert "cdn." not in page and "unpkg" not in page
