@@ -47,7 +47,7 @@ function domain(values, pad) {
  * in the legend); `empty` is what an empty chart says.
  */
 export function lineChart(node, { xLabel, yLabel, series, band = [], integerX = false, unit = "",
-  empty = "no completed generation yet", highlightLabel = "" }) {
+  empty = "no completed generation yet", highlightLabel = "", bands = [], fromZero = false }) {
   node.setAttribute("viewBox", `0 0 ${W} ${H}`);
   node.replaceChildren();
   const all = series.flatMap((s) => s.points);
@@ -56,8 +56,10 @@ export function lineChart(node, { xLabel, yLabel, series, band = [], integerX = 
     return;
   }
   const xs = all.map((p) => p[0]);
-  const x0 = Math.min(...xs), x1 = Math.max(x0 + 1, ...xs); // one generation: [g, g + 1]
-  const [y0, y1] = domain([...all.map((p) => p[1]), ...band.flatMap((b) => [b[1], b[2]])], 0.05);
+  const x0 = fromZero ? 0 : Math.min(...xs), x1 = Math.max(x0 + 1, ...xs); // one generation: [g, g + 1]
+  const spread = [...band, ...bands.flatMap((b) => b.points)].flatMap((b) => [b[1], b[2]]);
+  let [y0, y1] = domain([...all.map((p) => p[1]), ...spread], 0.05);
+  if (fromZero) y0 = Math.min(0, y0); // a study's curves compare by height: axes from 0
   const sx = (x) => M.left + ((x - x0) / (x1 - x0)) * (W - M.left - M.right);
   const sy = (y) => H - M.bottom - ((y - y0) / (y1 - y0)) * (H - M.top - M.bottom);
   const xt = ticks(x0, x1, 6, integerX).filter((t) => t >= x0 && t <= x1);
@@ -84,6 +86,12 @@ export function lineChart(node, { xLabel, yLabel, series, band = [], integerX = 
     const upper = band.map((b) => `${sx(b[0])},${sy(b[2])}`);
     const lower = band.map((b) => `${sx(b[0])},${sy(b[1])}`).reverse();
     node.append(svg("polygon", { class: "band", points: [...upper, ...lower].join(" ") }));
+  }
+  for (const b of bands) { // one band per series (a study's conditions), in its colour
+    const upper = b.points.map((p) => `${sx(p[0])},${sy(p[2])}`);
+    const lower = b.points.map((p) => `${sx(p[0])},${sy(p[1])}`).reverse();
+    node.append(svg("polygon", { class: `band ${b.key}`, "data-band": b.key,
+      points: [...upper, ...lower].join(" ") }));
   }
   for (const s of [...series].reverse()) { // the first series is drawn last, on top
     const line = svg("polyline", { class: `line ${s.key}`, "data-series": s.key,

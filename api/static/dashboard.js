@@ -182,6 +182,66 @@ function select(id) {
   renderDetail().catch(showError);
 }
 
+// ---- studies: each condition's mean and spread, live -----------------------------------
+
+const studyView = { id: null };
+
+function drawStudy(curves) {
+  const panels = [["fitness", "best_so_far"], ["diversity", "diversity_paper"]];
+  for (const [name, metric] of panels) {
+    for (const axis of ["generation", "evaluations"]) {
+      const drawn = curves.conditions.map((c, i) => ({ c, key: `c${i % 4}` }))
+        .filter(({ c }) => c.curves);
+      const points = (curve, pick) => curve.x.map((x, j) => [x, pick(j)])
+        .filter((p) => p.slice(1).every((v) => v !== null));
+      const series = drawn.map(({ c, key }) => {
+        const curve = c.curves[metric][axis];
+        return { key, label: c.label, dots: false, points: points(curve, (j) => curve.mean[j]) };
+      });
+      const bands = drawn.map(({ c, key }) => {
+        const curve = c.curves[metric][axis];
+        return { key, points: curve.x.map((x, j) => [x, curve.low[j], curve.high[j]])
+          .filter((p) => p[1] !== null && p[2] !== null) };
+      });
+      lineChart($(`study-${name}-${axis}`), { series, bands, fromZero: true, integerX: true,
+        xLabel: axis === "generation" ? "generation" : "function evaluations",
+        yLabel: metric === "best_so_far" ? "best so far (m)" : "mean TED (paper)" });
+    }
+  }
+  $("study-conditions").replaceChildren(...curves.conditions.map((c) => el("tr",
+    { "data-testid": "study-condition" }, el("td", {}, c.label),
+    el("td", {}, ...c.runs.flatMap((id, i) => {
+      const link = el("a", { href: `#run=${id}`, "data-testid": "study-run", "data-run-id": id },
+        String(id));
+      link.addEventListener("click", (e) => { e.preventDefault(); select(id); });
+      return i === 0 ? [link] : [" ", link];
+    })))));
+  $("study-tests").replaceChildren(...curves.tests.map((t) => el("tr",
+    { "data-testid": "study-test" }, el("td", { class: "num" }, String(t.at_generation)),
+    el("td", {}, `${t.first} vs ${t.second}`), el("td", { class: "num" }, t.p_holm.toFixed(3)),
+    el("td", { class: "num" }, t.a12.toFixed(2)),
+    el("td", { class: "num" }, t.paired_p === null ? "–" : t.paired_p.toFixed(3)))));
+  $("study").dataset.studyId = curves.id;
+  $("study").dataset.band = curves.spread;
+}
+
+async function refreshStudies() {
+  const studies = await api("studies");
+  $("studies-empty").hidden = studies.length > 0;
+  $("study-list").replaceChildren(...studies.map((s) => {
+    const button = el("button", { type: "button", "data-testid": "study-button",
+      "data-study-id": s.id, "aria-pressed": s.id === studyView.id },
+      `${s.name} (${s.status}, ${Math.floor(s.fraction_done * 100)}%)`);
+    button.addEventListener("click", () => { studyView.id = s.id; refreshStudies().catch(showError); });
+    return button;
+  }));
+  $("study").hidden = studyView.id === null;
+  if (studyView.id === null) return;
+  drawStudy(await api(`studies/${studyView.id}/curves?band=${$("study-band").value}`));
+}
+
+$("study-band").addEventListener("change", () => refreshStudies().catch(showError));
+
 // ---- refreshing -----------------------------------------------------------------------
 
 async function refresh() {
@@ -195,6 +255,7 @@ async function refresh() {
     runs.sort((a, b) => b.id - a.id);
     renderRuns(runs);
     await renderDetail();
+    await refreshStudies();
     $("banner").hidden = true;
     const every = refreshSeconds();
     $("refresh-status").textContent = `updated ${new Date().toLocaleTimeString()}; ` +

@@ -28,6 +28,7 @@ from robofarm.api.media import MediaStore
 from robofarm.api.routes.page import ASSETS
 from robofarm.worker.render import RenderError, View
 from tests.api.conftest import drive_all, launch
+from tests.conftest import TINY
 
 if TYPE_CHECKING:
     from playwright.sync_api import BrowserContext, ConsoleMessage, Page, Request
@@ -103,9 +104,9 @@ def test_the_page_references_only_its_own_server(page_client: TestClient) -> Non
     assert re.findall(r"\bfetch\(\s*([^,)]+)", script) == ["path"]  # only through api()
     assert "fetch(" in scripts["/static/util.js"]
     for url in re.findall(r"\bapi\(\s*[`\"]([^`\"]*)", script):
-        assert url.startswith("runs"), url  # relative: the server that served the page
+        assert url.startswith(("runs", "studies")), url  # relative: the server that served it
     for url in re.findall(r"\bhref: *[`\"]([^`\"]*)", script):
-        assert url.startswith(("runs/", "data:")), url  # links too (the MJCF download)
+        assert url.startswith(("runs/", "data:", "#run=")), url  # links too (a run on this page)
     for name in re.findall(r"^import .* from \"\./([^\"]+)\";$", script, flags=re.M):
         assert name in ASSETS, name  # every module the page imports is served
 
@@ -659,3 +660,45 @@ def test_a_studys_runs_show_their_condition_and_seed(live: Live, watched: Watche
         watched.check()
     finally:
         assert live.post(f"/studies/{study['id']}/cancel").status_code == 200
+
+
+@pytest.mark.browser
+def test_a_studys_view_draws_each_conditions_mean_and_spread(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    design = {
+        "name": "live",
+        "preset": "quick",
+        "seeds": [1, 2],
+        "base": {k: v for k, v in TINY.items() if k != "learning_budget"},
+        "factors": {"learning_budget": [2, 1]},
+    }
+    created = live.post("/studies", {"design": design})
+    assert created.status_code == 201, created.text
+    study = created.json()
+    assert drive_all(live.sessions) == 4
+    page = watched.page
+    page.set_viewport_size({"width": 1024, "height": 900})
+    page.goto(f"{live.base}/?refresh=0")
+    page.locator(f'[data-testid="study-button"][data-study-id="{study["id"]}"]').click()
+    view = page.get_by_test_id("study")
+    expect(view).to_have_attribute("data-study-id", str(study["id"]))
+    chart = page.get_by_test_id("study-fitness-generation")
+    expect(chart.locator("polyline[data-series]")).to_have_count(2)
+    expect(chart.locator("polygon[data-band]")).to_have_count(2)
+    for name in ("fitness-evaluations", "diversity-generation", "diversity-evaluations"):
+        expect(page.get_by_test_id(f"study-{name}").locator("polyline[data-series]")).to_have_count(
+            2
+        )
+    expect(page.get_by_test_id("study-condition")).to_have_count(2)
+    expect(page.get_by_test_id("study-test")).to_have_count(1)
+    std = chart.locator('polygon[data-band="c0"]').get_attribute("points")
+    page.get_by_test_id("study-band").select_option("ci")
+    expect(view).to_have_attribute("data-band", "ci")
+    assert chart.locator('polygon[data-band="c0"]').get_attribute("points") != std
+    run_id = study["conditions"][1]["runs"][0]["id"]
+    page.locator(f'[data-testid="study-run"][data-run-id="{run_id}"]').click()
+    expect(page.get_by_test_id("detail-title")).to_contain_text(f"Run {run_id}")
+    width = page.evaluate("() => document.documentElement.scrollWidth")
+    assert width <= 1024  # no horizontal scrolling at 1024 px
+    watched.check()
