@@ -176,7 +176,19 @@ def interpolate(
     if xs.size == 0:
         return out
     inside = (at >= xs[0]) & (at <= xs[-1])
-    out[inside] = np.interp(at[inside], xs, ys)
+    if xs.size == 1:
+        out[inside] = ys[0]
+        return out
+    # From the fraction of the way between the neighbours, not np.interp's slope, which
+    # overflows to inf between points closer than y's range over the float maximum (found by
+    # hypothesis); clamped to the neighbours, so rounding never leaves them or breaks a rise.
+    query = at[inside]
+    upper = np.clip(np.searchsorted(xs, query, side="right"), 1, xs.size - 1)
+    lower = upper - 1
+    weight = (query - xs[lower]) / (xs[upper] - xs[lower])
+    low, high = ys[lower], ys[upper]
+    value = np.clip(low + (high - low) * weight, np.minimum(low, high), np.maximum(low, high))
+    out[inside] = np.where(weight == 1.0, high, value)
     return out
 
 
