@@ -4,6 +4,7 @@
 #   mkdir -p secrets
 #   openssl rand -hex 32 > secrets/ray_token      # Ray's token auth: every node and client
 #   openssl rand -hex 24 > secrets/pg_password    # PostgreSQL's password
+#   openssl rand -hex 32 > secrets/api_token      # the REST API's bearer token (changes)
 #   docker compose up -d --build --scale ray-worker=4
 #   curl -s localhost:8000/health
 #
@@ -20,7 +21,7 @@ x-robofarm: &robofarm
   secrets:
     - ray_token
     - pg_password
-  environment:
+  environment: &robofarm-env
     ROBOFARM_DATABASE_URL: postgresql+psycopg://robofarm@postgres:5432/robofarm
     ROBOFARM_DATABASE_PASSWORD_FILE: /run/secrets/pg_password
     RAY_AUTH_MODE: token
@@ -61,9 +62,18 @@ services:
     hostname: ray-head
     # Ray's head node, then `robofarm serve` (API on :8000 and a coordinator) once Ray is up.
     # The head offers one CPU to tasks; the coordinator and the API need little.
+    # Off loopback `robofarm serve` needs a token: changes need `Authorization: Bearer` with
+    # the one in secrets/api_token (reads too with ROBOFARM_API_AUTH_READS: "1").
     command: ["robofarm", "node", "head", "--num-cpus", "1", "--serve", "--api-host", "0.0.0.0"]
+    secrets:
+      - ray_token
+      - pg_password
+      - api_token
+    environment:
+      <<: *robofarm-env
+      ROBOFARM_API_TOKEN_FILE: /run/secrets/api_token
     ports:
-      - "127.0.0.1:8000:8000"   # the REST API; put an authenticating proxy in front to share it
+      - "127.0.0.1:8000:8000"   # the REST API (a bearer token for changes)
     depends_on:
       postgres:
         condition: service_healthy
@@ -87,3 +97,5 @@ secrets:
     file: ./secrets/ray_token
   pg_password:
     file: ./secrets/pg_password
+  api_token:
+    file: ./secrets/api_token

@@ -33,6 +33,8 @@ def create_app(
     database_url: str | None = None,
     media: MediaStore | None = None,
     settings: ApiSettings | None = None,
+    api_token: str | None = None,
+    auth_reads: bool = False,
 ) -> FastAPI:
     """The API over ``database_url`` (default: ``$ROBOFARM_DATABASE_URL``, else the SQLite
     file ``robofarm.sqlite``), migrated to the current schema as every CLI command does.
@@ -41,8 +43,12 @@ def create_app(
     database cannot be reached. ``media`` caches the robots' pictures (default: 320x240
     stills and 25-fps videos in ``api.media.default_media_dir``). ``settings`` are the
     limits this server enforces (default: ``ApiSettings.from_env()``; a bad variable is a
-    ``ValueError`` naming it).
+    ``ValueError`` naming it). With ``api_token``, every mutating request needs it as a
+    bearer token, and so does every read with ``auth_reads`` (``api.auth``); without one
+    (a server on loopback) there is no authentication.
     """
+    if api_token is not None and not api_token.strip():
+        raise ValueError("api_token: empty")
     rules = ApiSettings.from_env() if settings is None else settings
     engine = db.make_engine(database_url)
     try:
@@ -75,6 +81,8 @@ def create_app(
         redoc_url=None,
     )
     app.state.settings = rules
+    app.state.api_token = api_token.strip() if api_token is not None else None
+    app.state.auth_reads = auth_reads
     app.state.rate_limiter = RateLimiter(per_minute=rules.runs_per_minute)
     app.add_exception_handler(RateLimited, _rate_limited)
     app.add_middleware(BodyGuard, max_body_bytes=rules.max_body_bytes)  # 413, strict JSON

@@ -467,9 +467,14 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from robofarm.serve import serve
+    from pathlib import Path
 
+    from robofarm.serve import api_token, auth_reads_from_env, serve
+
+    token_file = Path(args.token_file) if args.token_file is not None else None
     return serve(
+        token=api_token(token_file),
+        auth_reads=args.auth_reads or auth_reads_from_env(),
         host=args.host,
         port=args.port,
         database_url=args.db,
@@ -758,6 +763,17 @@ def build_parser() -> argparse.ArgumentParser:
     _add_db(srv)
     _add_farm(srv, json_summary=False)
     srv.add_argument("--no-coordinator", action="store_true", help="only the API: runs stay queued")
+    srv.add_argument(
+        "--token-file",
+        metavar="PATH",
+        help="file holding the API token (else $ROBOFARM_API_TOKEN or "
+        "$ROBOFARM_API_TOKEN_FILE); required off loopback; changes need it as a bearer token",
+    )
+    srv.add_argument(
+        "--auth-reads",
+        action="store_true",
+        help="reads need the token too (or ROBOFARM_API_AUTH_READS=1)",
+    )
     _add_polling(srv)
     srv.set_defaults(func=cmd_serve)
 

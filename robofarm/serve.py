@@ -10,13 +10,17 @@ on at once. With ``--no-coordinator`` the API only queues runs for coordinators 
 
 from __future__ import annotations
 
+import ipaddress
+import os
 import signal
 import socket
 import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 from types import FrameType
+from typing import Any
 
 from fastapi import FastAPI
 from sqlalchemy import Engine
@@ -36,21 +40,83 @@ class ServeError(ValueError):
     """Bad input to ``robofarm serve`` (an address that cannot be listened on): exit 2."""
 
 
+ENV_TOKEN = "ROBOFARM_API_TOKEN"
+ENV_TOKEN_FILE = "ROBOFARM_API_TOKEN_FILE"
+"""A file holding the API token (a Docker secret), as ``--token-file`` names one."""
+ENV_AUTH_READS = "ROBOFARM_API_AUTH_READS"
+
+
+def is_loopback(host: str) -> bool:
+    """``localhost``, 127.0.0.0/8 or ::1: only this machine can reach the server."""
+    name = host.strip().strip("[]").lower()
+    if name == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(name).is_loopback
+    except ValueError:
+        return False
+
+
+def read_token_file(path: Path) -> str:
+    """The token in ``path``, stripped; an unreadable or empty file is a ``ServeError``
+    naming it. (A world-readable file is accepted: Compose mounts its secrets with the
+    host file's mode.)"""
+    try:
+        token = path.read_text(encoding="utf-8").strip()
+    except (OSError, UnicodeDecodeError) as error:
+        reason = error.strerror if isinstance(error, OSError) else "not UTF-8 text"
+        raise ServeError(f"--token-file {path}: cannot read it ({reason or error})") from None
+    if not token:
+        raise ServeError(f"--token-file {path}: empty")
+    return token
+
+
+def api_token(token_file: Path | None) -> str | None:
+    """The API token: ``--token-file``, else ``$ROBOFARM_API_TOKEN``, else the file in
+    ``$ROBOFARM_API_TOKEN_FILE``; None when there is none."""
+    if token_file is not None:
+        return read_token_file(token_file)
+    from_env = os.environ.get(ENV_TOKEN)
+    if from_env is not None:
+        if not from_env.strip():
+            raise ServeError(f"${ENV_TOKEN}: empty")
+        return from_env.strip()
+    path = os.environ.get(ENV_TOKEN_FILE, "").strip()
+    return read_token_file(Path(path)) if path else None
+
+
+def auth_reads_from_env() -> bool:
+    value = os.environ.get(ENV_AUTH_READS, "").strip().lower()
+    if value in ("", "0", "false", "no"):
+        return False
+    if value in ("1", "true", "yes"):
+        return True
+    raise ServeError(f"${ENV_AUTH_READS}: {value!r} is not 1 or 0")
+
+
 def _log(message: str) -> None:
     sys.stderr.write(f"robofarm serve: {message}\n")
     sys.stderr.flush()
 
 
-def listen(host: str, port: int) -> socket.socket:
-    """A socket bound to ``host:port``, made here so that a bad host or a taken port is one
-    line naming the flag, before anything else (Ray, the coordinator) is started."""
+AddrInfo = tuple[socket.AddressFamily, socket.SocketKind, int, str, tuple[Any, ...]]
+
+
+def resolve(host: str, port: int) -> AddrInfo:
+    """Where ``host:port`` would listen; a bad port or host is one line naming the flag."""
     if not 0 < port < 65536:
         raise ServeError(f"--port {port}: must be a port number 1-65535")
     try:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM, flags=socket.AI_PASSIVE)
     except socket.gaierror as error:
         raise ServeError(f"--host {host!r}: cannot resolve it ({error.strerror})") from None
-    family, kind, proto, _, address = infos[0]
+    return infos[0]
+
+
+def listen(host: str, port: int, info: AddrInfo | None = None) -> socket.socket:
+    """A socket bound to ``host:port``, made here so that a bad host or a taken port is one
+    line naming the flag, before anything else (Ray, the coordinator) is started."""
+    family, kind, proto, _, address = info or resolve(host, port)
     sock = socket.socket(family, kind, proto)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
@@ -176,8 +242,14 @@ def serve(
     poll_seconds: float,
     lease_ttl: float,
     concurrent_runs: int = 1,
+    token: str | None = None,
+    auth_reads: bool = False,
 ) -> int:
-    """Serve the API until SIGINT/SIGTERM; returns the exit code (0 after a clean stop)."""
+    """Serve the API until SIGINT/SIGTERM; returns the exit code (0 after a clean stop).
+
+    On any address but loopback a ``token`` is required (``ServeError`` before binding);
+    with one, mutating requests (and reads, with ``auth_reads``) need it as a bearer token.
+    """
     from robofarm.api import create_app
     from robofarm.dbname import db_option
     from robofarm.runs import make_dispatcher
@@ -185,13 +257,22 @@ def serve(
     if not coordinator and (local or ray_address):
         flag = "--local" if local else "--ray-address"
         raise ServeError(f"{flag}: only with a coordinator (drop --no-coordinator)")
-    sock = listen(host, port)
+    info = resolve(host, port)
+    if token is None and not (is_loopback(host) or is_loopback(str(info[4][0]))):
+        raise ServeError(
+            f"--host {host}: not loopback, so the API needs a token: set {ENV_TOKEN} "
+            "or --token-file PATH"
+        )
+    if auth_reads and token is None:
+        raise ServeError("--auth-reads: needs a token (ROBOFARM_API_TOKEN or --token-file PATH)")
+    sock = listen(host, port, info)
     shutdown = threading.Event()
     worker: _CoordinatorThread | None = None
     dispatcher: Dispatcher | None = None
     engine: Engine | None = None
     try:
-        app = create_app(database_url=database_url)  # bad URL: ValueError; down: OperationalError
+        # a bad URL: ValueError; the database down: OperationalError
+        app = create_app(database_url=database_url, api_token=token, auth_reads=auth_reads)
         if coordinator:
             # In the main thread, where ray.init belongs, before the server starts (so a farm
             # that refuses us is one line) and before the signals are taken over: ray.init
@@ -217,6 +298,8 @@ def serve(
                 )
             shown = f"[{host}]" if ":" in host else host
             _log(f"API on http://{shown}:{port} (OpenAPI schema at /openapi.json)")
+            if token is not None:
+                _log("bearer token required for " + ("every request" if auth_reads else "changes"))
             try:
                 _run_server(app, sock, shutdown)
             finally:

@@ -50,4 +50,4 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
     assert set(paths["/runs"]) == {"get", "post"}
     mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]
     assert set(mjcf["200"]["content"]) == {"application/xml"}  # a file, not JSON
-    assert set(mjcf) == {"200", "404", "422"}
+    assert set(mjcf) == {"200", "401", "404", "422"}  # 401: a server with a token

@@ -702,3 +702,70 @@ def test_a_studys_view_draws_each_conditions_mean_and_spread(live: Live, watched
     width = page.evaluate("() => document.documentElement.scrollWidth")
     assert width <= 1024  # no horizontal scrolling at 1024 px
     watched.check()
+
+
+# ---- a server that needs its token -------------------------------------------------
+
+TOKEN = "dashboard-test-token"
+
+
+@pytest.fixture
+def guarded_base(live: Live) -> Iterator[str]:
+    """A second server over the live database that needs its token for every request
+    (``auth_reads``) but the page and its files."""
+    listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+    listener.bind(("127.0.0.1", 0))
+    port = listener.getsockname()[1]
+    app = create_app(database_url=live.url, api_token=TOKEN, auth_reads=True)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", lifespan="on"))
+    thread = threading.Thread(target=server.run, kwargs={"sockets": [listener]}, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 30
+    while not server.started:
+        assert thread.is_alive() and time.monotonic() < deadline, "uvicorn did not start"
+        time.sleep(0.05)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(15)
+        listener.close()
+
+
+@pytest.mark.browser
+def test_a_guarded_server_asks_for_its_token_once_then_shows_the_runs(
+    browser: BrowserContext, live: Live, guarded_base: str
+) -> None:
+    from playwright.sync_api import Dialog, expect
+
+    assert httpx.get(f"{guarded_base}/runs", timeout=10).status_code == 401
+    page = browser.new_page()
+    prompts: list[str] = []
+    sent: list[str | None] = []
+
+    def on_dialog(dialog: Dialog) -> None:
+        prompts.append(dialog.message)
+        dialog.accept(TOKEN)
+
+    page.on("dialog", on_dialog)
+    page.on(
+        "request",
+        lambda request: (
+            sent.append(request.headers.get("authorization")) if "/runs" in request.url else None
+        ),
+    )
+    try:
+        page.goto(f"{guarded_base}/?refresh=0")
+        row = _row(page, live.run_id)
+        expect(row).to_have_attribute("data-status", "finished")
+        _row(page, live.run_id).click()
+        page.wait_for_selector(
+            f'[data-testid="detail"][data-generations]:has-text("Run {live.run_id}")'
+        )
+        page.reload()  # the token is kept for the tab: no second question
+        expect(_row(page, live.run_id)).to_have_attribute("data-status", "finished")
+        assert len(prompts) == 1 and "token" in prompts[0], prompts
+        assert f"Bearer {TOKEN}" in sent
+        assert sent[-1] == f"Bearer {TOKEN}"
+    finally:
+        page.close()

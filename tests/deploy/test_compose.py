@@ -31,7 +31,7 @@ def compose(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     shutil.copy(ROOT / "docker-compose.yml", project)
     shutil.copy(ROOT / "Dockerfile", project)
     (project / "secrets").mkdir()
-    for name in ("ray_token", "pg_password"):
+    for name in ("ray_token", "pg_password", "api_token"):
         (project / "secrets" / name).write_text("x\n")
     out = subprocess.run(
         [binary, "config"], cwd=project, capture_output=True, text=True, timeout=60
@@ -74,7 +74,15 @@ def test_workers_scale_and_every_ray_container_has_shm_and_the_settings(
         assert env["ROBOFARM_DATABASE_PASSWORD_FILE"] == "/run/secrets/pg_password"
         assert "@postgres:5432/" in env["ROBOFARM_DATABASE_URL"]
         assert ":" not in env["ROBOFARM_DATABASE_URL"].split("//")[1].split("@")[0]
-    assert set(compose["secrets"]) == {"ray_token", "pg_password"}
+    assert set(compose["secrets"]) == {"ray_token", "pg_password", "api_token"}
+
+
+def test_only_the_head_serves_the_api_and_it_has_a_token(compose: dict[str, Any]) -> None:
+    head, worker = compose["services"]["ray-head"], compose["services"]["ray-worker"]
+    assert head["environment"]["ROBOFARM_API_TOKEN_FILE"] == "/run/secrets/api_token"
+    assert {"source": "api_token"} in head["secrets"]
+    assert "ROBOFARM_API_TOKEN_FILE" not in worker["environment"]
+    assert {"source": "api_token"} not in worker["secrets"]
 
 
 def test_published_ports_are_on_loopback_and_rays_are_not_published(

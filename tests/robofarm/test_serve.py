@@ -116,3 +116,60 @@ def test_a_taken_port_exits_2_naming_it(tmp_path) -> None:  # type: ignore[no-un
     assert out.stderr.strip() == (
         f"robofarm: error: --port {port}: cannot listen on 127.0.0.1 (Address already in use)"
     )
+
+
+def _serve_without_token(*args: str) -> subprocess.CompletedProcess[str]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROBOFARM_API_")}
+    return subprocess.run(
+        [*robofarm_command(), "serve", *args],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
+
+
+def test_off_loopback_without_a_token_exits_2_before_binding(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    url = f"sqlite:///{tmp_path / 'x.sqlite'}"
+    with socket.socket() as taken:  # the port is taken: binding first would say so instead
+        taken.bind(("0.0.0.0", 0))
+        taken.listen()
+        port = str(taken.getsockname()[1])
+        out = _serve_without_token("--host", "0.0.0.0", "--port", port, "--db", url)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip() == (
+        "robofarm: error: --host 0.0.0.0: not loopback, so the API needs a token: "
+        "set ROBOFARM_API_TOKEN or --token-file PATH"
+    )
+
+
+@pytest.mark.parametrize("content", ["", "  \n"])
+def test_an_empty_token_file_exits_2_naming_it(tmp_path, content: str) -> None:  # type: ignore[no-untyped-def]
+    token = tmp_path / "api_token"
+    token.write_text(content)
+    url = f"sqlite:///{tmp_path / 'x.sqlite'}"
+    out = _serve_without_token("--host", "0.0.0.0", "--token-file", str(token), "--db", url)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip() == f"robofarm: error: --token-file {token}: empty"
+
+
+def test_the_token_comes_from_the_flag_the_variable_or_its_file(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from robofarm.serve import ServeError, api_token, is_loopback
+
+    for name in ("ROBOFARM_API_TOKEN", "ROBOFARM_API_TOKEN_FILE"):
+        monkeypatch.delenv(name, raising=False)
+    assert api_token(None) is None
+    path = tmp_path / "token"
+    path.write_text(" abc \n")
+    assert api_token(path) == "abc"
+    monkeypatch.setenv("ROBOFARM_API_TOKEN_FILE", str(path))
+    assert api_token(None) == "abc"
+    monkeypatch.setenv("ROBOFARM_API_TOKEN", " xyz ")
+    assert api_token(None) == "xyz"
+    monkeypatch.setenv("ROBOFARM_API_TOKEN", "")
+    with pytest.raises(ServeError, match="ROBOFARM_API_TOKEN: empty"):
+        api_token(None)
+    with pytest.raises(ServeError, match="cannot read it"):
+        api_token(tmp_path / "missing")
+    assert all(map(is_loopback, ["127.0.0.1", "127.1.2.3", "::1", "[::1]", "localhost"]))
+    assert not any(map(is_loopback, ["0.0.0.0", "::", "10.0.0.1", "example.org"]))
