@@ -99,15 +99,33 @@ def get_run(session: Session, run_id: int) -> RunRow | None:
 
 
 def list_runs(
-    session: Session, *, status: str | None = None, study_id: int | None = None
+    session: Session,
+    *,
+    status: str | None = None,
+    study_id: int | None = None,
+    limit: int | None = None,
+    offset: int = 0,
 ) -> list[RunRow]:
-    """All runs (or those with ``status``, or of one study), oldest first."""
+    """All runs (or those with ``status``, or of one study), oldest first; with ``limit``
+    at most that many, after skipping ``offset``."""
     stmt = select(*_RUN_COLUMNS).order_by(Run.id)
     if status is not None:
         stmt = stmt.where(Run.status == _run_status(status))
     if study_id is not None:
         stmt = stmt.where(Run.study_id == study_id)
+    if offset:
+        stmt = stmt.offset(offset)
+    if limit is not None:
+        stmt = stmt.limit(limit)
     return [_run_row(row) for row in session.execute(stmt)]
+
+
+def count_runs(session: Session, *, status: str | None = None) -> int:
+    """How many runs there are (or with ``status``)."""
+    stmt = select(func.count()).select_from(Run)
+    if status is not None:
+        stmt = stmt.where(Run.status == _run_status(status))
+    return int(session.execute(stmt).scalar_one())
 
 
 def _lease_free(owner: str, now: datetime) -> ColumnElement[bool]:

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, Query, Request, status
+from fastapi import APIRouter, HTTPException, Query, Request, Response, status
 
 from robofarm import db
 from robofarm.api import queries
-from robofarm.api.deps import RunId, SessionDep
+from robofarm.api.deps import MAX_ID, RunId, SessionDep
 from robofarm.api.routes.lookup import NO_RUN, run_or_404
 from robofarm.api.schemas import (
     GenerationPublic,
@@ -48,15 +48,39 @@ def launch_run(body: RunCreate, session: SessionDep, request: Request) -> RunDet
     return RunDetail.model_validate(run_or_404(session, run_id), from_attributes=True)
 
 
-@router.get("")
+MAX_PAGE = 1000
+"""The most runs one ``GET /runs`` answers with."""
+
+
+@router.get(
+    "",
+    responses={
+        200: {
+            "headers": {
+                "X-Total-Count": {
+                    "description": "how many runs match, all pages together",
+                    "schema": {"type": "integer"},
+                }
+            }
+        }
+    },
+)
 def list_runs(
     session: SessionDep,
+    response: Response,
     wanted: Annotated[RunStatus | None, Query(alias="status", description="only these")] = None,
+    limit: Annotated[
+        int, Query(ge=1, le=MAX_PAGE, description="at most this many runs (a page)")
+    ] = 100,
+    offset: Annotated[int, Query(ge=0, le=MAX_ID, description="skip this many runs first")] = 0,
 ) -> list[RunPublic]:
-    """Every run in the database (or those with ``?status=``), oldest first."""
+    """The runs in the database (or those with ``?status=``), oldest first, a page at a
+    time: ``limit`` (default 100, at most 1000) after ``offset``; the ``X-Total-Count``
+    header says how many there are in all."""
+    response.headers["X-Total-Count"] = str(db.count_runs(session, status=wanted))
     return [
         RunPublic.model_validate(run, from_attributes=True)
-        for run in db.list_runs(session, status=wanted)
+        for run in db.list_runs(session, status=wanted, limit=limit, offset=offset)
     ]
 
 

@@ -244,9 +244,21 @@ $("study-band").addEventListener("change", () => refreshStudies().catch(showErro
 
 // ---- refreshing -----------------------------------------------------------------------
 
+const RUNS_PAGE = 1000; // the most GET /runs answers with
+
+/** Every run, a page of RUNS_PAGE at a time (GET /runs is paginated). */
+async function allRuns() {
+  const runs = [];
+  for (;;) {
+    const page = await api(`runs?limit=${RUNS_PAGE}&offset=${runs.length}`);
+    runs.push(...page);
+    if (page.length < RUNS_PAGE) return runs;
+  }
+}
+
 async function refresh() {
   try {
-    const runs = await api("runs");
+    const runs = await allRuns();
     await Promise.all(runs.map(async (run) => {
       const known = state.progress.get(run.id);
       if (known && ENDED.has(run.status) && known.status === run.status) return; // ended: final

@@ -265,3 +265,20 @@ def test_bad_ids_and_queries_are_422_naming_them(client: TestClient) -> None:
         response = client.request(method, url)
         assert response.status_code == 422, url
         assert [e["loc"] for e in response.json()["detail"]] == [loc], url
+
+
+def test_runs_come_a_page_at_a_time_with_the_total(client: TestClient) -> None:
+    ids = [launch(client, population_size=4)["id"] for _ in range(3)]
+    everything = client.get("/runs")
+    assert [r["id"] for r in everything.json()] == ids
+    assert everything.headers["x-total-count"] == "3"
+    page = client.get("/runs", params={"limit": 2, "offset": 1})
+    assert [r["id"] for r in page.json()] == ids[1:]
+    assert page.headers["x-total-count"] == "3"
+    assert client.get("/runs", params={"offset": 3}).json() == []
+    for bad in ({"limit": 0}, {"limit": 1001}, {"offset": -1}):
+        assert client.get("/runs", params=bad).status_code == 422, bad
+    schema = client.get("/openapi.json").json()["paths"]["/runs"]["get"]
+    limit = next(p for p in schema["parameters"] if p["name"] == "limit")
+    assert limit["schema"]["maximum"] == 1000 and limit["schema"]["default"] == 100
+    assert "X-Total-Count" in schema["responses"]["200"]["headers"]
