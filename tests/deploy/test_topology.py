@@ -76,12 +76,16 @@ class Topology:
         self.nodes: list[Node] = []
         token = workdir / "secrets" / "ray_token"
         password = workdir / "secrets" / "pg_password"
+        api_token = workdir / "secrets" / "api_token"
         token.parent.mkdir()
         token.write_text(os.urandom(32).hex() + "\n")
         password.write_text("unused-under-trust-auth\n")
+        self.api_token = os.urandom(32).hex()
+        api_token.write_text(self.api_token + "\n")
         self.secrets = {
             "/run/secrets/ray_token": str(token),
             "/run/secrets/pg_password": str(password),
+            "/run/secrets/api_token": str(api_token),
         }
         self.database_url = database_url
         self.home = workdir / "home"
@@ -226,6 +230,7 @@ def test_the_compose_topology_runs_a_run_launched_through_the_api(
     created = httpx.post(
         f"{topology.api()}/runs",
         json={"preset": "quick", "overrides": CONFIG, "seed": SEED, "name": "topology"},
+        headers={"Authorization": f"Bearer {topology.api_token}"},  # the compose API's token
         timeout=10,
     )
     assert created.status_code == 201, created.text
