@@ -7,10 +7,15 @@ are significant. This package answers them from the database alone; ``robofarm r
 writes the answers to a directory.
 
 Modules, one concept each: ``load`` (runs and their curves from the database, ``--runs``
-ids), ``conditions`` (grouping runs by the config keys that vary), ``stats`` (means,
-confidence intervals, interpolation onto evaluation counts), ``compare`` (Mann-Whitney U
-and Vargha-Delaney A12 at the end), ``svg`` (line charts), ``figures`` (the paper's four),
-``table`` (``generations.csv``), ``summary`` (``summary.md``), ``report`` (writing it all).
+ids), ``frames`` (the database as tidy pandas frames, ``robofarm.analysis.load(url)``, for
+analyses of one's own; ``pip install robofarm[analysis]``), ``conditions`` (grouping runs
+by the config keys that vary), ``stats`` (means, confidence intervals, interpolation onto
+evaluation counts), ``compare`` (Mann-Whitney U and Vargha-Delaney A12 at the end),
+``svg`` (line charts), ``figures`` (the paper's four), ``table`` (``generations.csv``),
+``summary`` (``summary.md``), ``report`` (writing it all).
+
+The name ``load`` is the function (``frames.load``); the module of the report's loading
+is imported as ``robofarm.analysis.load`` by its full name only.
 """
 
 from robofarm.analysis.compare import (
@@ -33,6 +38,7 @@ from robofarm.analysis.conditions import (
     varying_keys,
 )
 from robofarm.analysis.figures import FIGURES, Figure
+from robofarm.analysis.frames import Frames, load
 from robofarm.analysis.load import (
     METRICS,
     Dataset,
@@ -79,6 +85,7 @@ __all__ = [
     "Dataset",
     "Estimate",
     "Figure",
+    "Frames",
     "RunData",
     "Series",
     "WrittenReport",
@@ -96,6 +103,7 @@ __all__ = [
     "group_conditions",
     "interpolate",
     "line_chart",
+    "load",
     "load_dataset",
     "load_runs",
     "mann_whitney",

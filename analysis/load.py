@@ -209,32 +209,38 @@ def _shown(url: URL) -> str:
     return url.render_as_string(hide_password=True)
 
 
-def _database_url(url: str | URL | None) -> URL:
-    """The parsed URL of an existing database, or a ``--db`` error saying why not.
+def _database_url(url: str | URL | None, *, option: str = "--db") -> URL:
+    """The parsed URL of an existing database, or an ``option`` error saying why not.
 
     A SQLite path must name an existing file: opening a mistyped one would create an
-    empty database, and the report would blame the runs instead of the path.
+    empty database, and the report would blame the runs instead of the path. ``option``
+    is how the caller's user spelled the URL (``--db`` for the CLI, ``url`` for Python).
     """
     try:
         parsed = db.parse_url(url)
     except ValueError as error:
-        raise ValueError(f"--db: {str(error).removeprefix('database url: ')}") from None
+        raise ValueError(f"{option}: {str(error).removeprefix('database url: ')}") from None
     if parsed.get_backend_name() == "sqlite":
         path = parsed.database
         if not path or path == ":memory:":
-            raise ValueError(f"--db: {_shown(parsed)!r}: an in-memory database holds no runs")
-    return require_existing(url)
+            raise ValueError(f"{option}: {_shown(parsed)!r}: an in-memory database holds no runs")
+    try:
+        return require_existing(url)
+    except ValueError as error:
+        raise ValueError(f"{option}: {str(error).removeprefix('--db: ')}") from None
 
 
-def _check_schema(engine: Engine, shown: str, url: str | URL | None) -> None:
+def _check_schema(
+    engine: Engine, shown: str, url: str | URL | None, *, option: str = "--db"
+) -> None:
     if not inspect(engine).has_table("generation_stats"):
-        raise ValueError(f"--db: {shown}: not a robofarm database (no generation_stats table)")
+        raise ValueError(f"{option}: {shown}: not a robofarm database (no generation_stats table)")
     with engine.connect() as connection:
         revision = db.current_revision(connection)
     head = db.head_revision()
     if revision != head:
         raise ValueError(
-            f"--db: {shown}: schema revision {revision}, this robofarm reads {head} "
+            f"{option}: {shown}: schema revision {revision}, this robofarm reads {head} "
             f"(any other robofarm command, e.g. `robofarm runs{db_option(url)}`, upgrades it)"
         )
 

@@ -3,12 +3,15 @@
 ``study_url`` is 2 conditions x 2 seeds on SQLite, built once per session and only read;
 ``unfinished_url`` is a copy with one more run of the first condition that a crash left
 ``running`` after two generations, and one queued run with no generation at all.
+``frames_sqlite_url`` and ``frames_postgres_url`` hold a real study (a ``studies`` row,
+conditions and seeds on its runs) and a run of no study, for the frames and the docs.
 """
 
 from __future__ import annotations
 
 import shutil
-from collections.abc import Mapping, Sequence
+import uuid
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -134,3 +137,76 @@ def make_run(
             diversity_paper if diversity_paper is not None else [6.5] * size, dtype=float
         ),
     )
+
+
+FACTORS: dict[str, list[Any]] = {
+    "survivor_selection": ["elitist", "generational"],
+    "learning_budget": [2, 1],
+}
+"""The frames' study: 2 x 2 conditions, the factors in this (the design's) order."""
+STUDY_SEEDS = (1, 2)
+
+
+def build_frames_study(url: str) -> tuple[int, list[int], int]:
+    """At ``url``: a study (``FACTORS`` x ``STUDY_SEEDS``, its runs ids 1-8) and one run
+    of no study (id 9), all driven to their end; the study's id, its runs', the loose run's."""
+    from robofarm.studies import create_study
+    from robofarm.study import parse_design
+
+    sessions, engine = sessions_for(url)
+    base = {k: v for k, v in TINY.items() if k not in FACTORS}
+    design = parse_design(
+        {
+            "name": "frames",
+            "preset": "quick",
+            "seeds": list(STUDY_SEEDS),
+            "base": {**base, "mutation.sigma": 0.2},
+            "factors": FACTORS,
+        }
+    )
+    try:
+        study_id, run_ids = create_study(sessions, design)
+        loose = create_run(sessions, seed=9, learning_budget=1)
+        serve_runs(
+            sessions, local=True, ray_address=None, poll_seconds=0.1, once=True, log=lambda _: None
+        )
+    finally:
+        engine.dispose()
+    return study_id, run_ids, loose
+
+
+@pytest.fixture(scope="session")
+def frames_sqlite_url(tmp_path_factory: pytest.TempPathFactory) -> str:
+    url = f"sqlite:///{tmp_path_factory.mktemp('frames') / 'robofarm.sqlite'}"
+    build_frames_study(url)
+    return url
+
+
+@pytest.fixture(scope="session")
+def frames_postgres_url() -> Iterator[str]:
+    """``build_frames_study`` in a PostgreSQL database of its own, dropped at the end."""
+    from sqlalchemy import create_engine, text
+
+    from tests.conftest import POSTGRES_ADMIN, postgres_server_up
+
+    if not postgres_server_up():
+        pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
+    name = f"robofarm_frames_{uuid.uuid4().hex[:10]}"
+    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT")
+    with admin.connect() as connection:
+        connection.execute(text(f'CREATE DATABASE "{name}"'))
+    url = POSTGRES_ADMIN.rsplit("/", 1)[0] + f"/{name}"
+    try:
+        build_frames_study(url)
+        yield url
+    finally:
+        with admin.connect() as connection:
+            connection.execute(
+                text(
+                    "SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+                    "WHERE datname = :n AND pid <> pg_backend_pid()"
+                ),
+                {"n": name},
+            )
+            connection.execute(text(f'DROP DATABASE IF EXISTS "{name}"'))
+        admin.dispose()
