@@ -17,6 +17,7 @@ from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
 
 from robofarm import db
+from robofarm.api.docs import install_docs
 from robofarm.api.guard import BodyGuard, validation_error
 from robofarm.api.media import MediaStore, default_media_dir
 from robofarm.api.ratelimit import RateLimited, RateLimiter
@@ -74,11 +75,11 @@ def create_app(
         summary="Evolve modular robots in MuJoCo: launch runs, watch progress and diversity.",
         lifespan=lifespan,
         description=rules.describe(),
-        # FastAPI's Swagger UI and ReDoc pages load their scripts from a CDN: blank on an
-        # offline farm, and a third party's script on this origin. The schema stays at
-        # /openapi.json (any OpenAPI viewer opens it).
+        # FastAPI's Swagger UI and ReDoc pages load their scripts from a CDN: api.docs
+        # serves them, and the schema, from this server (reads, behind auth_reads).
         docs_url=None,
         redoc_url=None,
+        openapi_url=None,
     )
     app.state.settings = rules
     app.state.api_token = api_token.strip() if api_token is not None else None
@@ -90,6 +91,7 @@ def create_app(
     app.state.sessions = db.session_factory(engine)
     app.state.media = store
     app.include_router(api_router)
+    install_docs(app)
     app.add_exception_handler(db.NotFoundError, _not_found)
     app.add_exception_handler(OperationalError, _database_unavailable)
     app.add_exception_handler(db.TransientError, _database_unavailable)

@@ -297,7 +297,7 @@ def serve(
                     f"`robofarm coordinator{db_option(database_url)}`"
                 )
             shown = f"[{host}]" if ":" in host else host
-            _log(f"API on http://{shown}:{port} (OpenAPI schema at /openapi.json)")
+            _log(f"API on http://{shown}:{port} (its docs at /docs and /redoc)")
             if token is not None:
                 _log("bearer token required for " + ("every request" if auth_reads else "changes"))
             try:

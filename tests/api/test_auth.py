@@ -27,6 +27,17 @@ WRONG = [
 
 RUN = {"preset": "quick", "overrides": TINY, "seed": 3}
 
+DOCS_ASSET = "/docs/static/swagger-ui.css"
+NOT_IN_THE_SCHEMA = [
+    ("GET", "/"),
+    ("GET", "/static/{name}"),
+    ("GET", "/openapi.json"),
+    ("GET", "/docs"),
+    ("GET", "/redoc"),
+    ("GET", "/docs/static/{asset}"),
+]
+"""The routes the schema does not list: the dashboard's, and the docs pages' (api.docs)."""
+
 
 def _queued_run(client: TestClient) -> int:
     response = client.post("/runs", json=RUN, headers=GOOD)
@@ -57,10 +68,11 @@ MUTATIONS: dict[tuple[str, str], Callable[[TestClient], tuple[str, dict[str, Any
 
 def _routes(client: TestClient) -> list[tuple[str, str]]:
     """Every operation of the app (from its OpenAPI schema, which holds every route but
-    the page's, listed here by hand)."""
-    paths: dict[str, dict[str, Any]] = client.get("/openapi.json").json()["paths"]
+    the page's and the docs', listed here by hand)."""
+    schema = client.get("/openapi.json", headers=GOOD)
+    paths: dict[str, dict[str, Any]] = schema.json()["paths"]
     found = [(method.upper(), path) for path, ops in paths.items() for method in ops]
-    return [*found, ("GET", "/"), ("GET", "/static/{name}")]
+    return [*found, *NOT_IN_THE_SCHEMA]
 
 
 @pytest.fixture
@@ -105,6 +117,7 @@ def _reads(client: TestClient, run_id: int, study_id: int) -> list[str]:
         "{study_id}": str(study_id),
         "{robot_id}": "0",
         "{name}": "dashboard.js",
+        "{asset}": "swagger-ui.css",
     }
     urls = []
     for method, path in _routes(client):
@@ -125,8 +138,10 @@ def test_reads_are_open_by_default(guarded: TestClient) -> None:
 
 
 def test_auth_reads_closes_every_read_but_the_page_and_health(closed: TestClient) -> None:
+    """The docs pages and the schema are reads too; only the files of the two pages (the
+    dashboard's, Swagger UI's and ReDoc's: no data) and /health stay open."""
     run_id, study_id = _queued_run(closed), _queued_study(closed)
-    open_paths = {"/", "/static/dashboard.js", "/health"}
+    open_paths = {"/", "/static/dashboard.js", "/health", DOCS_ASSET}
     for url in _reads(closed, run_id, study_id):
         if url in open_paths:
             continue
@@ -138,6 +153,15 @@ def test_auth_reads_closes_every_read_but_the_page_and_health(closed: TestClient
     assert closed.get("/").status_code == 200
     assert closed.get("/static/dashboard.js").status_code == 200
     assert closed.get("/health").status_code == 200
+    assert closed.get(DOCS_ASSET).status_code == 200
+    for docs in ("/docs", "/redoc", "/openapi.json"):
+        assert closed.get(docs).status_code == 401, docs
+        assert closed.get(docs, headers=GOOD).status_code == 200, docs
+
+
+def test_the_docs_are_open_when_reads_are(guarded: TestClient) -> None:
+    for docs in ("/docs", "/redoc", "/openapi.json", DOCS_ASSET):
+        assert guarded.get(docs).status_code == 200, docs
 
 
 def test_without_a_token_nothing_is_asked(sqlite_url: str) -> None:

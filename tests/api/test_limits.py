@@ -52,7 +52,13 @@ def test_settings_from_the_environment() -> None:
 
 
 def test_no_page_loads_scripts_from_a_cdn(client: TestClient) -> None:
-    assert client.get("/docs").status_code == 404 and client.get("/redoc").status_code == 404
+    """The dashboard and the docs pages (Swagger UI, ReDoc) name no other host: their
+    files come from this server (tests/api/test_page.py loads them in Chromium)."""
+    for path in ("/", "/docs", "/redoc"):
+        page = client.get(path)
+        assert page.status_code == 200, path
+        assert "://" not in page.text and "cdn." not in page.text, path
+        assert "default-src 'none'" in page.headers["content-security-policy"], path
     assert client.get("/openapi.json").status_code == 200
-    page = client.get("/").text
-    assert "cdn." not in page and "unpkg" not in page
+    redoc = client.get("/docs/static/redoc.standalone.js")  # served without its CDN logo
+    assert redoc.status_code == 200 and b"cdn.redoc.ly" not in redoc.content

@@ -31,7 +31,7 @@ from tests.api.conftest import drive_all, launch
 from tests.conftest import TINY
 
 if TYPE_CHECKING:
-    from playwright.sync_api import BrowserContext, ConsoleMessage, Page, Request
+    from playwright.sync_api import BrowserContext, ConsoleMessage, Page, Request, Route
 
 CHROMIUM = Path(os.environ.get("ROBOFARM_CHROMIUM", "/usr/bin/chromium"))
 """Debian's Chromium (``apt-get install chromium``), or ``$ROBOFARM_CHROMIUM``. Playwright's
@@ -701,6 +701,72 @@ def test_a_studys_view_draws_each_conditions_mean_and_spread(live: Live, watched
     expect(page.get_by_test_id("detail-title")).to_contain_text(f"Run {run_id}")
     width = page.evaluate("() => document.documentElement.scrollWidth")
     assert width <= 1024  # no horizontal scrolling at 1024 px
+    watched.check()
+
+
+# ---- the API's docs pages, offline ------------------------------------------------
+
+
+def _loopback_only(page: Page, base: str) -> list[str]:
+    """Route every request of ``page``: those to ``base`` go through, any other is
+    refused and listed (the list returned), so a CDN script cannot load, even by luck."""
+    foreign: list[str] = []
+
+    def route(route: Route) -> None:
+        url = route.request.url
+        if url.startswith((f"{base}/", "data:", "blob:")):
+            route.continue_()
+        else:
+            foreign.append(url)
+            route.abort()
+
+    page.route("**/*", route)
+    return foreign
+
+
+def _operations(live: Live) -> int:
+    paths: dict[str, dict[str, Any]] = live.get("/openapi.json")["paths"]
+    return sum(len(operations) for operations in paths.values())
+
+
+@pytest.mark.browser
+def test_swagger_ui_lists_every_operation_from_this_server_alone(
+    live: Live, watched: Watched
+) -> None:
+    """/docs: Swagger UI 5 reads the OpenAPI 3.1 schema and lists every operation, its
+    files from this server; nothing is even attempted elsewhere (the validator badge
+    included)."""
+    from playwright.sync_api import expect
+
+    page = watched.page
+    foreign = _loopback_only(page, live.base)
+    page.goto(f"{live.base}/docs")
+    expect(page.locator(".swagger-ui .info .title")).to_contain_text("robofarm")
+    expect(page.locator(".swagger-ui .info .title")).to_contain_text("OAS 3.1")
+    expect(page.locator(".opblock")).to_have_count(_operations(live))
+    expect(page.locator(".opblock-summary-path", has_text="/runs/{run_id}/best")).to_have_count(1)
+    page.locator(".opblock-summary", has_text="/runs/{run_id}/best").first.click()
+    expect(page.locator(".opblock-body .parameters").first).to_contain_text("limit")
+    expect(page.locator(".errors-wrapper")).to_have_count(0)  # no schema error shown
+    assert foreign == []
+    assert any(u.endswith("/docs/static/swagger-ui-bundle.js") for u in watched.requests)
+    watched.check()
+
+
+@pytest.mark.browser
+def test_redoc_renders_every_operation_from_this_server_alone(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    page = watched.page
+    foreign = _loopback_only(page, live.base)
+    page.goto(f"{live.base}/redoc")
+    expect(page.locator("h1", has_text="robofarm")).to_be_visible(timeout=60_000)
+    expect(page.locator("[id^='tag/'][id*='/operation/']")).to_have_count(_operations(live))
+    expect(page.locator("h2", has_text="Launch Run")).to_have_count(1)
+    expect(page.get_by_text("Something went wrong")).to_have_count(0)
+    expect(page.locator("img[alt='redocly logo']")).to_have_count(0)  # left out
+    assert foreign == []
+    assert any(u.endswith("/docs/static/redoc.standalone.js") for u in watched.requests)
     watched.check()
 
 
