@@ -156,6 +156,7 @@ class Coordinator:
         self.dispatcher = dispatcher
         self.owner = owner or default_owner()
         self.lease_ttl = lease_ttl
+        self.patience = db.patience_for(lease_ttl)  # an outage up to the lease costs only time
         self.progress = progress
         self.stop = stop
         self._diversity_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="diversity")
@@ -170,7 +171,7 @@ class Coordinator:
                 session.commit()
                 return out
 
-        return db.with_retries(attempt)
+        return db.with_retries(attempt, patience=self.patience)
 
     def run(self, run_id: int) -> EvolutionState:
         """Drive ``run_id`` to its end (or resume it); returns the final state."""

@@ -79,7 +79,7 @@ from robofarm.db.reads import (
     run_progress,
     survived_generations,
 )
-from robofarm.db.retry import RETRIED_ERRORS, is_transient, with_retries
+from robofarm.db.retry import RETRIED_ERRORS, is_transient, patience_for, with_retries
 from robofarm.db.robots import (
     add_robots,
     get_robot,
@@ -176,6 +176,7 @@ __all__ = [
     "make_engine",
     "migrate",
     "parse_url",
+    "patience_for",
     "pending_robots",
     "population",
     "record_result",

@@ -26,7 +26,15 @@ from sqlalchemy.exc import DisconnectionError, InterfaceError, OperationalError
 
 from robofarm.db.errors import TransientError
 
-__all__ = ["DEFAULT_PATIENCE_SECONDS", "RETRIED_ERRORS", "is_transient", "reason", "with_retries"]
+__all__ = [
+    "DEFAULT_PATIENCE_SECONDS",
+    "LEASE_SECONDS",
+    "RETRIED_ERRORS",
+    "is_transient",
+    "patience_for",
+    "reason",
+    "with_retries",
+]
 
 T = TypeVar("T")
 log = logging.getLogger(__name__)
@@ -48,10 +56,19 @@ def is_transient(error: BaseException) -> bool:
     return not any(text in message for text in _PERMANENT_SQLITE)
 
 
-DEFAULT_PATIENCE_SECONDS: Final = 90.0
-"""How long ``with_retries`` keeps retrying by default: longer than a coordinator's
-60-s lease, so a database outage that short costs a run nothing but time (the heartbeat's
-lease and every write just wait it out)."""
+LEASE_SECONDS: Final = 60.0
+"""A coordinator's lease by default (``Coordinator(lease_ttl=...)``)."""
+
+
+def patience_for(lease_seconds: float) -> float:
+    """How long to retry for a coordinator whose lease lasts ``lease_seconds``: one and a
+    half leases (at least 90 s), so a database outage up to the lease length costs its run
+    nothing but time (the heartbeat's lease and every write just wait it out)."""
+    return max(1.5 * LEASE_SECONDS, 1.5 * lease_seconds)
+
+
+DEFAULT_PATIENCE_SECONDS: Final = patience_for(LEASE_SECONDS)
+"""How long ``with_retries`` keeps retrying by default: 90 s, for the default lease."""
 
 
 def reason(error: BaseException) -> str:

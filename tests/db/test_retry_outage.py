@@ -48,3 +48,17 @@ def test_a_longer_outage_gives_up_with_one_line() -> None:
     message = str(caught.value)
     assert "\n" not in message and "INSERT" not in message
     assert message.endswith("s): database is locked")
+
+
+def test_a_coordinators_patience_follows_its_lease() -> None:
+    """One and a half leases, never less than the default's 90 s: a longer lease waits
+    out a longer outage."""
+    from robofarm.coordinator.dispatch import LocalDispatcher
+    from robofarm.coordinator.runner import Coordinator
+
+    assert db.patience_for(60.0) == DEFAULT_PATIENCE_SECONDS == 90.0
+    assert db.patience_for(1.0) == 90.0 and db.patience_for(300.0) == 450.0
+    sessions = db.session_factory(db.make_engine("sqlite://"))
+    for lease, patience in ((60.0, 90.0), (300.0, 450.0)):
+        coordinator = Coordinator(sessions=sessions, dispatcher=LocalDispatcher(), lease_ttl=lease)
+        assert coordinator.patience == patience
