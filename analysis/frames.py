@@ -90,7 +90,8 @@ class Frames:
     that belongs to no study, then the config flattened, ``config.mutation.sigma``).
     ``generations``: one row per (``run_id``, ``generation``), every statistic stored.
     ``robots``: one row per (``run_id``, ``robot_id``), every column of ``robots``
-    (``generation`` is the birth generation), ``learned_params`` a list of floats.
+    (``generation`` is the birth generation), ``learned_params`` a list of floats; with
+    ``genomes=True`` also ``genome``, ``modules`` and ``hinges``.
     ``factors`` names the factor columns in the designs' order, so that
     ``runs.groupby(list(frames.factors))`` groups by condition.
     """
@@ -123,9 +124,10 @@ def load(
     ``run_ids``, or those of the study ``study_id`` (both: the study's runs among them).
 
     ``genomes=True`` adds the robots' ``genome`` (the stored JSON text, verbatim, for
-    ``robofarm.robot.loads``) and its ``size`` and ``hinges`` as the paper counts them
-    (``robot.size``): parsing every genome costs about 0.1 ms a robot, minutes for a whole
-    study, so it is asked for.
+    ``robofarm.robot.loads``) and its ``modules`` and ``hinges`` as the paper counts them
+    (``robot.size``: the core included, the mirrored ``sides`` subtree twice; not named
+    ``size``, which pandas' frames and rows already use for their length). Parsing every
+    genome costs about 0.1 ms a robot, minutes for a whole study, so it is asked for.
 
     Raises ``ValueError`` naming the URL for a database that is not there, not robofarm's
     or at another schema revision, unknown run ids or study; ``ImportError`` naming the
@@ -292,24 +294,24 @@ def _robots_frame(
         if genomes:
             record.update(_genome_counts(record["genome"]))
         records.append(record)
-    names = [*ROBOT_COLUMNS, *(("genome", "size", "hinges") if genomes else ())]
+    names = [*ROBOT_COLUMNS, *(("genome", "modules", "hinges") if genomes else ())]
     return _nullable_integers(pd.DataFrame.from_records(records, columns=names))
 
 
 def _genome_counts(text: str) -> dict[str, int | None]:
-    """The genome's size and hinges as the paper counts them; None for a text that does
+    """The genome's modules and hinges as the paper counts them; None for a text that does
     not parse (a database written by hand), which must not cost the whole frame."""
     from robofarm.robot import GenomeError, genome_hinge_count, genome_size, loads
 
     try:
         genome = loads(text)
     except GenomeError:
-        return {"size": None, "hinges": None}
-    return {"size": genome_size(genome), "hinges": genome_hinge_count(genome)}
+        return {"modules": None, "hinges": None}
+    return {"modules": genome_size(genome), "hinges": genome_hinge_count(genome)}
 
 
 def _nullable_integers(frame: Any) -> Any:
-    for name in (*_NULLABLE_INTEGERS, "size", "hinges"):
+    for name in (*_NULLABLE_INTEGERS, "modules", "hinges"):
         if name in frame.columns:
             frame[name] = frame[name].astype("Int64")
     return frame

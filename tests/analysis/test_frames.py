@@ -140,7 +140,7 @@ def test_genomes_are_asked_for_and_counted_as_the_paper_does(frames_url: str) ->
     assert frames.robots.genome.tolist() == [robot.genome for robot in robots[1]]
     for _, row in frames.robots.iterrows():
         genome = loads(row.genome)
-        assert (row["size"], row.hinges) == (genome_size(genome), genome_hinge_count(genome))
+        assert (row.modules, row.hinges) == (genome_size(genome), genome_hinge_count(genome))
 
 
 def test_a_selection_reads_only_its_runs(frames_sqlite_url: str) -> None:
