@@ -30,11 +30,13 @@ which the CSP's ``script-src 'self'`` allows)."""
 
 POLICY = (
     "default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
-    "img-src 'self' data:; media-src 'self'; base-uri 'none'; form-action 'none'; "
+    "img-src 'self' data: blob:; media-src 'self' blob:; base-uri 'none'; form-action 'none'; "
     "frame-ancestors 'none'"
 )
 """The browser itself refuses anything from another origin and any inline script, so a
-run's name can never run as code and the page cannot come to depend on the internet."""
+run's name can never run as code and the page cannot come to depend on the internet.
+``blob:`` pictures and videos are the robots' media, which the page fetches itself (with
+the token, which an ``<img>`` cannot send) and shows from object URLs."""
 
 _HEADERS = {
     "Content-Security-Policy": POLICY,

@@ -1,34 +1,77 @@
 // Pictures of robots: the best robots' thumbnails, the strip of each generation's best
 // robot, and the robot panel's gait video. The server draws each once and caches it;
 // where it cannot draw (no OpenGL there), its reason takes the picture's place, so a
-// robot that cannot be drawn never breaks the page.
+// robot that cannot be drawn never breaks the page. Each is fetched through api(), with
+// the token when the server needs one (an <img> or <video> cannot send it: with
+// --auth-reads it would get a 401), and shown from an object URL, revoked once it is
+// no longer needed.
 
 import { $, api, el, metres } from "./util.js";
 
 const robotUrl = (run, id) => `runs/${run}/robots/${id}`;
 const PAGE = 1000;
-const gait = { token: 0, timer: 0 };
+const gait = { token: 0, timer: 0, src: null };
 
-/** The API's reason for a picture that did not load (its 503's detail), in its place. */
-async function explain(img, url) {
-  let text = "no picture";
-  try {
-    const response = await api(url, { raw: true });
-    const body = await response.json().catch(() => null);
-    if (typeof body?.detail === "string") text = body.detail;
-  } catch (error) {
-    text = error.message;
-  }
+/** The detail of a response that is not the file (a 503's reason, a 202's progress). */
+async function detailOf(response) {
+  const body = await response.json().catch(() => null);
+  return typeof body?.detail === "string" ? body.detail : `HTTP ${response.status}`;
+}
+
+/** The picture's place taken by `text`, the reason it is not shown. */
+function explain(img, text) {
   img.replaceWith(el("span", { class: "media-message", "data-testid": "media-message",
     title: text }, text));
+}
+
+/** Fetch the still at `url` into `img`; the object URL is revoked once the picture is
+ * decoded (it stays on show), or the server's reason put in its place. */
+async function loadStill(img, url) {
+  let response;
+  try {
+    response = await api(url, { raw: true });
+    if (response.status !== 200) {
+      explain(img, await detailOf(response));
+      return;
+    }
+    const src = URL.createObjectURL(await response.blob());
+    img.addEventListener("load", () => URL.revokeObjectURL(src), { once: true });
+    img.addEventListener("error", () => {
+      URL.revokeObjectURL(src);
+      explain(img, "no picture");
+    }, { once: true });
+    img.src = src;
+  } catch (error) {
+    explain(img, error.message);
+  }
+}
+
+const nearby = typeof IntersectionObserver === "function"
+  ? new IntersectionObserver((entries) => {
+    for (const entry of entries) {
+      if (!entry.isIntersecting) continue;
+      nearby.unobserve(entry.target);
+      entry.target.dispatchEvent(new Event("robofarm:visible"));
+    }
+  }, { rootMargin: "1250px" }) // about where Chrome starts a loading="lazy" picture
+  : null;
+
+/** Call `load` once `img` comes near the screen (as loading="lazy" would). */
+function whenVisible(img, load) {
+  if (nearby === null) {
+    load();
+    return;
+  }
+  img.addEventListener("robofarm:visible", load, { once: true });
+  nearby.observe(img);
 }
 
 /** A robot's body at its start, small; a click goes through to whatever holds it. */
 export function thumbnail(run, id, attrs = {}) {
   const url = `${robotUrl(run, id)}/image.png`;
-  const img = el("img", { src: url, alt: `robot ${id}`, loading: "lazy", width: 80, height: 60,
-    class: "thumb", ...attrs });
-  img.addEventListener("error", () => explain(img, url), { once: true });
+  const img = el("img", { alt: `robot ${id}`, width: 80, height: 60, class: "thumb",
+    ...attrs });
+  whenVisible(img, () => loadStill(img, url));
   return img;
 }
 
@@ -59,8 +102,17 @@ export async function drawStrip(run, open) {
   $("strip-empty").hidden = items.length > 0;
 }
 
+/** The video element empty, and the object URL it showed revoked. */
+function dropVideo(video) {
+  video.pause();
+  video.removeAttribute("src");
+  video.load(); // let go of the old file
+  if (gait.src !== null) URL.revokeObjectURL(gait.src);
+  gait.src = null;
+}
+
 /** The gait video of robot `id`: asked for until the server has drawn it (202), then
- * played; the server's reason in its place when it cannot be drawn. */
+ * played from an object URL; the server's reason in its place when it cannot be drawn. */
 export function showGait(run, id) {
   const token = ++gait.token;
   clearTimeout(gait.timer);
@@ -68,29 +120,36 @@ export function showGait(run, id) {
   const status = $("robot-video-status");
   video.hidden = true;
   delete video.dataset.ready;
-  video.removeAttribute("src");
+  dropVideo(video);
   status.textContent = "asking for the gait video…";
   const url = `${robotUrl(run, id)}/video.mp4`;
   const poll = async () => {
     let response;
+    let blob = null;
     try {
       response = await api(url, { raw: true });
+      if (token !== gait.token) {
+        response.body?.cancel();
+        return;
+      }
+      if (response.status === 200) blob = await response.blob();
     } catch (error) {
       if (token === gait.token) status.textContent = error.message;
       return;
     }
-    if (token !== gait.token || response.status === 200) response.body?.cancel();
     if (token !== gait.token) return;
-    if (response.status === 200) {
-      video.src = url; // the browser fetches it again, from its cache, with byte ranges
+    if (blob !== null) {
+      dropVideo(video);
+      gait.src = URL.createObjectURL(blob);
+      video.src = gait.src;
       video.hidden = false;
       video.dataset.ready = "true";
       status.textContent = "The trial it was scored by, start and end marked (green, red).";
       video.play().catch(() => {}); // muted: allowed to start by itself
       return;
     }
-    const body = await response.json().catch(() => null);
-    const detail = typeof body?.detail === "string" ? body.detail : `HTTP ${response.status}`;
+    const detail = await detailOf(response);
+    if (token !== gait.token) return;
     if (response.status === 202) {
       status.textContent = `${detail}…`;
       const wait = Number(response.headers.get("retry-after")) || 2;
@@ -107,5 +166,5 @@ export function showGait(run, id) {
 export function stopGait() {
   gait.token += 1;
   clearTimeout(gait.timer);
-  $("robot-video").pause();
+  dropVideo($("robot-video"));
 }

@@ -203,7 +203,8 @@ class Watched:
         allowed = [f"status of {code} " for code in expected_statuses]
         errors = [e for e in self.errors if not any(a in e for a in allowed)]
         assert errors == [], errors
-        foreign = [u for u in self.requests if not u.startswith((f"{self.base}/", "data:"))]
+        own = (f"{self.base}/", f"blob:{self.base}/", "data:")  # blob: the media it fetched
+        foreign = [u for u in self.requests if not u.startswith(own)]
         assert foreign == [], foreign
 
 
@@ -835,3 +836,86 @@ def test_a_guarded_server_asks_for_its_token_once_then_shows_the_runs(
         assert sent[-1] == f"Bearer {TOKEN}"
     finally:
         page.close()
+
+
+@pytest.mark.browser
+def test_a_guarded_server_shows_the_robots_pictures_and_plays_the_gait(
+    browser: BrowserContext, live: Live, guarded_base: str
+) -> None:
+    """With ``auth_reads`` an ``<img>`` or ``<video>`` pointed at the media would get a
+    401 (a tag cannot send the token): the page fetches them with its token, shows them
+    from object URLs, and revokes each once it is no longer needed."""
+    from playwright.sync_api import Response as Answer
+    from playwright.sync_api import expect
+
+    best = live.get(f"/runs/{live.run_id}/best", limit=BEST_LIMIT)
+    first = f"/runs/{live.run_id}/robots/{best[0]['robot_id']}"
+    for name in ("image.png", "video.mp4"):
+        assert httpx.get(f"{guarded_base}{first}/{name}", timeout=10).status_code == 401
+    page = browser.new_page()
+    page.on("dialog", lambda dialog: dialog.accept(TOKEN))
+    errors: list[str] = []
+    page.on("pageerror", lambda error: errors.append(str(error)))
+    media: list[tuple[str, int, str | None]] = []
+
+    def on_response(response: Answer) -> None:
+        if response.url.startswith(guarded_base) and response.url.endswith((".png", ".mp4")):
+            media.append(
+                (response.url, response.status, response.request.headers.get("authorization"))
+            )
+
+    page.on("response", on_response)
+    try:
+        page.goto(f"{guarded_base}/?refresh=0")
+        _select(page, live.run_id)
+        expect(page.get_by_test_id("best-thumb")).to_have_count(len(best))
+        page.wait_for_function(
+            "() => [...document.querySelectorAll('[data-testid=best-thumb]')]"
+            ".every((img) => img.complete && img.naturalWidth === 320"
+            " && img.src.startsWith('blob:'))",
+            timeout=120_000,
+        )
+        expect(page.get_by_test_id("media-message")).to_have_count(0)
+        thumb = page.get_by_test_id("best-thumb").first.get_attribute("src")
+        assert _revoked(page, thumb)  # decoded: its object URL is let go of at once
+
+        page.get_by_test_id("best-row").first.click()
+        _panel(page, best[0]["robot_id"])
+        playing = (
+            "() => { const v = document.querySelector('[data-testid=robot-video]');"
+            " return v.dataset.ready === 'true' && v.readyState >= 2 && !v.paused"
+            " && v.currentTime > 0 && v.videoWidth === 320 && v.src.startsWith('blob:'); }"
+        )
+        page.wait_for_function(playing, timeout=180_000)
+        shown = page.get_by_test_id("robot-video").get_attribute("src")
+        assert not _revoked(page, shown, "video")
+        page.get_by_test_id("best-row").nth(1).click()  # another robot: the old video goes
+        _panel(page, best[1]["robot_id"])
+        page.wait_for_function(playing, timeout=180_000)
+        assert _revoked(page, shown, "video")
+        assert page.get_by_test_id("robot-video").get_attribute("src") != shown
+
+        assert {url.rsplit("/", 1)[-1] for url, _, _ in media} == {"image.png", "video.mp4"}
+        for url, status, authorization in media:
+            assert status in (200, 202), (url, status)  # never a 401
+            assert authorization == f"Bearer {TOKEN}", url
+        assert errors == []
+    finally:
+        page.close()
+
+
+def _revoked(page: Page, src: str | None, tag: str = "img") -> bool:
+    """Whether the object URL ``src`` was revoked: a new ``tag`` element cannot load it
+    (the page's policy allows blob: pictures and videos, not fetching them)."""
+    assert src is not None and src.startswith("blob:"), src
+    result: bool = page.evaluate(
+        """([src, tag]) => new Promise((resolve) => {
+             const probe = document.createElement(tag);
+             probe.addEventListener(tag === "img" ? "load" : "loadedmetadata",
+               () => resolve(false));
+             probe.addEventListener("error", () => resolve(true));
+             probe.src = src;
+           })""",
+        [src, tag],
+    )
+    return result
