@@ -31,6 +31,14 @@ from robofarm.coordinator.config import RunConfig
 from robofarm.coordinator.dispatch import Dispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
+from robofarm.coordinator.ordering import (
+    DISPATCH_ORDERS,
+    DispatchOrder,
+    Parent,
+    built_size,
+    dispatch_order,
+    predicted_seconds,
+)
 from robofarm.coordinator.population_diversity import Diversity, population_diversity
 from robofarm.worker.task import TaskRequest, TaskResult
 
@@ -146,12 +154,18 @@ class Coordinator:
         lease_ttl: float = 60.0,
         progress: ProgressCallback | None = None,
         stop: threading.Event | None = None,
+        order: DispatchOrder = "longest-first",
     ) -> None:
         """``stop``, once set, ends ``run`` early with ``CoordinatorStopped``: the results
         already back are kept and the lease is released at once, so that any coordinator
-        can carry the run on without waiting for the lease to expire."""
+        can carry the run on without waiting for the lease to expire. ``order`` is the
+        order of a generation's dispatch (``coordinator.ordering``); results never depend
+        on it."""
         if lease_ttl <= 0:
             raise ValueError(f"lease_ttl: must be > 0 s, got {lease_ttl}")
+        if order not in DISPATCH_ORDERS:
+            raise ValueError(f"order: expected one of {DISPATCH_ORDERS}, got {order!r}")
+        self.order: DispatchOrder = order
         self.sessions = sessions
         self.dispatcher = dispatcher
         self.owner = owner or default_owner()
@@ -278,6 +292,9 @@ class Coordinator:
         rows = self._tx(lambda s: db.robots_of_generation(s, run_id, generation))
         done = sum(1 for r in rows if r.status != "pending")
         index_of = {i.robot_id: n for n, i in enumerate(individuals)}
+        pending = self._in_dispatch_order(
+            run_id, [r for r in rows if r.status == "pending"], individuals, state
+        )
         requests = [
             TaskRequest(
                 robot_id=r.robot_id,
@@ -288,8 +305,7 @@ class Coordinator:
                 learning_budget=config.learning_budget,
                 seed=evolution.learning_seed(generation, index_of[r.robot_id]),
             )
-            for r in rows
-            if r.status == "pending"
+            for r in pending
         ]
         # The best so far includes this generation's robots recorded before a resume.
         recorded = [r.fitness for r in rows if r.status != "pending" and r.fitness is not None]
@@ -326,6 +342,34 @@ class Coordinator:
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
         return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
+
+    def _in_dispatch_order(
+        self,
+        run_id: int,
+        pending: list[db.RobotRow],
+        individuals: Sequence[Individual],
+        state: EvolutionState | None,
+    ) -> list[db.RobotRow]:
+        """``pending`` in ``self.order``: longest predicted first, from each parent's
+        measured wall time in the population it was bred from (``state``)."""
+        if self.order == "as-bred" or len(pending) < 2:
+            return pending
+        measured: dict[int, Parent] = {}
+        if state is not None:
+            members = self._tx(lambda s: db.population(s, run_id, state.generation))
+            genome_of = {m.robot_id: m.genome for m in state.population}
+            measured = {
+                r.robot_id: Parent(
+                    size=built_size(genome_of[r.robot_id]), wall_seconds=r.wall_seconds
+                )
+                for r in members
+                if r.robot_id in genome_of
+            }
+        by_id = {i.robot_id: i for i in individuals}
+        sizes = [built_size(by_id[r.robot_id].genome) for r in pending]
+        parents = [measured.get(r.parent_id) if r.parent_id is not None else None for r in pending]
+        predicted = predicted_seconds(sizes, parents)
+        return [pending[i] for i in dispatch_order(predicted, self.order)]
 
     def _stop_for(self, run_id: int, *, lost: bool) -> None:
         """The run must stop here: say whether a user cancelled it, another coordinator
