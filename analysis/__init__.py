@@ -14,8 +14,9 @@ evaluation counts), ``compare`` (Mann-Whitney U and Vargha-Delaney A12 at the en
 ``svg`` (line charts), ``figures`` (the paper's four), ``table`` (``generations.csv``),
 ``summary`` (``summary.md``), ``report`` (writing it all).
 
-The name ``load`` is the function (``frames.load``); the module of the report's loading
-is imported as ``robofarm.analysis.load`` by its full name only.
+``robofarm.analysis.load`` is the function (``frames.load``), which hides the module of
+the same name as an attribute; ``from robofarm.analysis.load import ...`` still reaches
+the module, and is how this package's modules import it.
 """
 
 from robofarm.analysis.compare import (

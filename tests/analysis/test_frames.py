@@ -181,7 +181,7 @@ def test_it_never_creates_or_migrates_a_database(tmp_path: Path) -> None:
 
 
 @pytest.mark.postgres
-def test_an_unreachable_server_is_named(tmp_path: Path) -> None:
+def test_a_missing_postgres_database_is_named() -> None:
     url = "postgresql+psycopg://postgres@127.0.0.1:5432/robofarm_no_such_database"
     with pytest.raises(ValueError, match=rf"^url: {re.escape(url)}: cannot read \("):
         load(url)
