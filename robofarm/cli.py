@@ -65,6 +65,16 @@ _seed = _whole_number(0)
 _positive_int = _whole_number(1)
 
 
+def _concurrent_runs(text: str) -> int | None:
+    """``auto`` (None: sized from the farm's CPUs) or a whole number >= 1."""
+    from robofarm.concurrency import parse_concurrent_runs
+
+    try:
+        return parse_concurrent_runs(text[:40])
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+
+
 def _positive_float(text: str) -> float:
     """A finite number > 0: ``inf`` (a trial that never ends) or ``nan`` is refused."""
     try:
@@ -521,12 +531,13 @@ def cmd_node(args: argparse.Namespace) -> int:
         print(shell_exports())
         return 0
     serve_argv: list[str] | None = None
+    runs: int | None = args.concurrent_runs
     if args.serve:
         if args.role != "head":
             raise UsageError("--serve: only the head runs the API and the coordinator")
         serve_argv = [sys.executable, "-m", "robofarm", "serve", "--host", args.api_host]
         serve_argv += ["--port", str(args.api_port)]
-        serve_argv += ["--concurrent-runs", str(args.concurrent_runs)]
+        serve_argv += ["--concurrent-runs", "auto" if runs is None else str(runs)]
         if args.db:
             serve_argv += ["--db", args.db]
     return node.run_node(
@@ -627,11 +638,19 @@ def _add_polling(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--poll", type=_positive_float, default=5.0, help="seconds between looks for new runs"
     )
+    _add_concurrent_runs(parser)
+
+
+def _add_concurrent_runs(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--concurrent-runs",
-        type=_positive_int,
-        default=1,
-        help="runs driven at once, sharing the farm's CPUs (default 1; see docs/cluster.md)",
+        type=_concurrent_runs,
+        default=None,
+        metavar="auto|N",
+        help=(
+            "runs driven at once, sharing the farm's CPUs (default auto: as many as keep "
+            "4 tasks a generation per CPU, at most 16; see docs/cluster.md)"
+        ),
     )
 
 
@@ -800,7 +819,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     from robofarm.study_cli import add_study_parser
 
-    add_study_parser(sub, add_db=_add_db, add_farm=_add_farm, study_id=_positive_int)
+    add_study_parser(
+        sub,
+        add_db=_add_db,
+        add_farm=_add_farm,
+        add_concurrency=_add_concurrent_runs,
+        study_id=_positive_int,
+    )
 
     report = sub.add_parser(
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
@@ -847,7 +872,11 @@ def build_parser() -> argparse.ArgumentParser:
     node.add_argument("--api-host", default="127.0.0.1", help="--serve: API bind address")
     node.add_argument("--api-port", type=_positive_int, default=8000, help="--serve: API port")
     node.add_argument(
-        "--concurrent-runs", type=_positive_int, default=1, help="--serve: runs driven at once"
+        "--concurrent-runs",
+        type=_concurrent_runs,
+        default=None,
+        metavar="auto|N",
+        help="--serve: runs driven at once (default auto)",
     )
     node.add_argument("--out", help="token: write it to this new file (mode 0600)")
     _add_db(node)

@@ -7,7 +7,7 @@ import signal
 import sys
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Collection, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from typing import Any, Literal, TextIO
@@ -15,6 +15,7 @@ from typing import Any, Literal, TextIO
 from tqdm import tqdm
 
 from robofarm import db
+from robofarm.concurrency import AUTO_MAX_RUNS, RunsAtOnce, tasks_per_generation
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
@@ -231,8 +232,9 @@ def serve_runs(
     log: Callable[[str], None] = print,
     stop: threading.Event | None = None,
     dispatcher: Dispatcher | None = None,
-    concurrent_runs: int = 1,
+    concurrent_runs: int | None = 1,
     progress: ShownProgress | None = None,
+    run_ids: Collection[int] | None = None,
 ) -> int:
     """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
 
@@ -244,7 +246,9 @@ def serve_runs(
     ``ray.init`` belongs there; by default one is made from ``local``/``ray_address``.
     With ``concurrent_runs`` > 1 it drives that many runs at once on one farm, their tasks
     sharing the farm's CPUs (``CpuSlots``): the CPUs one run leaves idle at its generational
-    barrier go to the others. ``progress`` shows each run driven: a bar each (``bars``,
+    barrier go to the others; None sizes that from the farm (``robofarm.concurrency``; one
+    at a time in this process without Ray). ``run_ids`` limits it to those runs (a
+    study's). ``progress`` shows each run driven: a bar each (``bars``,
     for a terminal) or a ``log`` line a generation (``lines``). Returns how many runs it
     drove to their end.
 
@@ -252,9 +256,15 @@ def serve_runs(
     run being driven keeps its results and releases its lease, the farm is closed, and
     ``Stopped`` names those runs.
     """
-    if concurrent_runs < 1:
-        raise ValueError(f"concurrent_runs: must be >= 1, got {concurrent_runs}")
+    if concurrent_runs is not None and concurrent_runs < 1:
+        raise ValueError(f"concurrent_runs: must be >= 1 or None (auto), got {concurrent_runs}")
     shown = _RunProgress(progress, log)
+
+    def claimable() -> list[db.RunRow]:
+        with sessions() as session:
+            runs = db.claimable_runs(session)
+        return [r for r in runs if run_ids is None or r.id in run_ids]
+
     driving: list[int] = []
     with stop_on_signals():
         own = dispatcher is None
@@ -264,11 +274,14 @@ def serve_runs(
         try:
             if farm is None:
                 farm = make_dispatcher(local=local, ray_address=ray_address)
-            if concurrent_runs > 1:
+            if concurrent_runs is None and not isinstance(farm, RayDispatcher):
+                concurrent_runs = 1  # in this process, one robot at a time anyway
+            if concurrent_runs != 1:
                 return _serve_concurrently(
                     sessions,
                     farm,
-                    runs=concurrent_runs,
+                    runs=RunsAtOnce(fixed=concurrent_runs),
+                    claimable=claimable,
                     poll_seconds=poll_seconds,
                     once=once,
                     lease_ttl=lease_ttl,
@@ -277,8 +290,7 @@ def serve_runs(
                     shown=shown,
                 )
             while not halt.is_set():
-                with sessions() as session:
-                    candidates = db.claimable_runs(session)
+                candidates = claimable()
                 for run in candidates:
                     if halt.is_set():
                         break
@@ -346,7 +358,8 @@ def _serve_concurrently(
     sessions: db.SessionFactory,
     farm: Dispatcher,
     *,
-    runs: int,
+    runs: RunsAtOnce,
+    claimable: Callable[[], list[db.RunRow]],
     poll_seconds: float,
     once: bool,
     lease_ttl: float,
@@ -354,11 +367,18 @@ def _serve_concurrently(
     halt: threading.Event,
     shown: _RunProgress,
 ) -> int:
-    """``serve_runs`` with up to ``runs`` runs driven at once, one thread each. Interrupted
-    (a signal), it stops every run, waits until each has released its lease, and raises
-    ``Stopped`` naming them."""
+    """``serve_runs`` with several runs driven at once, one thread each, as many as
+    ``runs`` has room for on the farm's CPUs. Interrupted (a signal), it stops every run,
+    waits until each has released its lease, and raises ``Stopped`` naming them."""
     active: dict[int, Future[bool]] = {}
+    tasks: dict[int, int] = {}
     finished = 0
+    if runs.fixed is None:
+        cpus = farm.capacity() if isinstance(farm, RayDispatcher) else 1
+        log(
+            f"concurrent runs: auto, {runs.expected(tasks=200, cpus=cpus)} of the paper's "
+            f"200 robots a generation on this farm's {cpus} CPUs (see docs/cluster.md)"
+        )
 
     def drive_one(run_id: int) -> bool:
         dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
@@ -375,21 +395,26 @@ def _serve_concurrently(
         finally:
             dispatcher.close()
 
-    with ThreadPoolExecutor(max_workers=runs, thread_name_prefix="run") as pool:
+    pool_size = runs.fixed if runs.fixed is not None else AUTO_MAX_RUNS
+    with ThreadPoolExecutor(max_workers=pool_size, thread_name_prefix="run") as pool:
         try:
             while True:
                 for run_id, future in list(active.items()):
                     if future.done():
                         del active[run_id]
+                        del tasks[run_id]
                         if future.exception() is not None:
                             halt.set()  # the other runs stop too, keeping their results
                         finished += int(future.result())  # a database or farm error: raised
                 candidates: list[db.RunRow] = []
-                if not halt.is_set() and len(active) < runs:
-                    with sessions() as session:
-                        candidates = [r for r in db.claimable_runs(session) if r.id not in active]
-                    for run in candidates[: runs - len(active)]:
+                cpus = farm.capacity() if isinstance(farm, RayDispatcher) else 1
+                if not halt.is_set() and runs.room(driving=list(tasks.values()), cpus=cpus):
+                    candidates = [r for r in claimable() if r.id not in active]
+                    for run in candidates:
+                        if not runs.room(driving=list(tasks.values()), cpus=cpus):
+                            break
                         log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
+                        tasks[run.id] = tasks_per_generation(run.config)
                         active[run.id] = pool.submit(drive_one, run.id)
                 if not active and (halt.is_set() or (once and not candidates)):
                     return finished

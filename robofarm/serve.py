@@ -147,7 +147,7 @@ class _CoordinatorThread:
         poll_seconds: float,
         lease_ttl: float,
         shutdown: threading.Event,
-        concurrent_runs: int = 1,
+        concurrent_runs: int | None = None,
     ) -> None:
         self.stop = threading.Event()
         self.failure: BaseException | None = None
@@ -241,7 +241,7 @@ def serve(
     coordinator: bool,
     poll_seconds: float,
     lease_ttl: float,
-    concurrent_runs: int = 1,
+    concurrent_runs: int | None = None,
     token: str | None = None,
     auth_reads: bool = False,
 ) -> int:

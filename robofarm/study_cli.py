@@ -154,8 +154,9 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
-    """Drive the study's unfinished runs one by one in this process, as ``robofarm resume``
-    drives one; a run another coordinator holds a live lease on is left to it."""
+    """Drive the study's unfinished runs in this process, several at once on Ray (as
+    ``robofarm coordinator --concurrent-runs`` does, sized from the farm by default); a
+    run another coordinator holds a live lease on is left to it."""
     from robofarm import db
     from robofarm.dbname import db_option
 
@@ -170,33 +171,39 @@ def cmd_resume(args: argparse.Namespace) -> int:
     if not runs:
         print(f"study {args.study}: every run has ended; nothing to resume")
         return 0
-    from robofarm.runs import drive  # only now: it loads the farm and the learner
-
-    driven = 0
+    now = datetime.now(UTC)
+    free = []
     for run in runs:
-        now = datetime.now(UTC)
         if run.lease_expires_at is not None and run.lease_expires_at > now:
             sys.stderr.write(f"run {run.id}: driven by {run.lease_owner}; left to it\n")
-            continue
-        with sessions() as session:
-            fresh = db.get_run(session, run.id)
-        if fresh is None or fresh.status in db.TERMINAL_RUN_STATUSES:
-            continue  # cancelled or finished meanwhile
-        sys.stderr.write(f"run {run.id} ({run.condition}, seed {run.seed}): driving\n")
-        drive(
-            sessions,
-            run.id,
-            local=args.local,
-            ray_address=args.ray_address,
-            progress=not args.json,
-            lease_ttl=args.lease_ttl,
-        )
-        driven += 1
-    if driven == 0:
+        else:
+            free.append(run.id)
+    if not free:
         sys.stderr.write(
             f"study {args.study}: its runs are all driven by other coordinators; "
             f"see `robofarm study status {args.study}{db_option(args.db)}`\n"
         )
+        print(f"study {args.study}: drove 0 runs to their end")
+        return 0
+    from tqdm import tqdm
+
+    from robofarm.runs import serve_runs  # only now: it loads the farm and the learner
+
+    def log(message: str) -> None:
+        tqdm.write(f"robofarm study resume: {message}", file=sys.stderr)  # above any bars
+
+    driven = serve_runs(
+        sessions,
+        local=args.local,
+        ray_address=args.ray_address,
+        poll_seconds=1.0,
+        once=True,
+        lease_ttl=args.lease_ttl,
+        log=log,
+        concurrent_runs=args.concurrent_runs,
+        progress="bars" if sys.stderr.isatty() and not args.json else "lines",
+        run_ids=set(free),
+    )
     print(f"study {args.study}: drove {driven} runs to their end")
     return 0
 
@@ -206,6 +213,7 @@ def add_study_parser(
     *,
     add_db: Callable[[argparse.ArgumentParser], None],
     add_farm: Callable[[argparse.ArgumentParser], None],
+    add_concurrency: Callable[[argparse.ArgumentParser], None],
     study_id: Callable[[str], int],
 ) -> None:
     """Register ``robofarm study`` with its subcommands; the shared ``--db`` and farm
@@ -235,4 +243,5 @@ def add_study_parser(
     resume.add_argument("study", type=study_id, help="study id")
     add_db(resume)
     add_farm(resume)
+    add_concurrency(resume)
     resume.set_defaults(func=cmd_resume)

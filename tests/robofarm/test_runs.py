@@ -84,9 +84,11 @@ def _queue(sessions: db.SessionFactory, seeds: Sequence[int]) -> list[int]:
 @pytest.mark.ray
 @pytest.mark.slow
 def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path: Path) -> None:
+    """``auto`` on 2 CPUs with 4 robots a generation: 2 runs at once (8 tasks, 4 a CPU)."""
     from robofarm.coordinator.dispatch import RayDispatcher
 
     dumps = {}
+    logged: list[str] = []
     for mode in ("serial", "concurrent"):
         engine = db.make_engine(f"sqlite:///{tmp_path}/{mode}.sqlite")
         db.migrate(engine)
@@ -104,7 +106,8 @@ def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path:
                     poll_seconds=0.1,
                     once=True,
                     dispatcher=farm,
-                    concurrent_runs=2,
+                    concurrent_runs=None,
+                    log=logged.append,
                 )
                 assert farm.slots.used == 0  # every slot given back
             finally:
@@ -122,7 +125,34 @@ def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path:
             # Both were driven at once: each started before the other finished.
             assert second.started_at < first.finished_at
             assert first.started_at < second.finished_at
+            # ... and not three: the third started after one of them had finished.
+            third = rows[2]
+            assert third is not None and third.started_at is not None
+            assert third.started_at > min(first.finished_at, second.finished_at)
+            assert any(line.startswith("concurrent runs: auto") for line in logged)
     assert dumps["serial"] == dumps["concurrent"]
+
+
+def test_serving_some_runs_leaves_the_others_queued(tmp_path: Path) -> None:
+    engine = db.make_engine(f"sqlite:///{tmp_path}/some.sqlite")
+    db.migrate(engine)
+    sessions = db.session_factory(engine)
+    ids = _queue(sessions, [1, 2, 3])
+    done = serve_runs(
+        sessions,
+        local=True,
+        ray_address=None,
+        poll_seconds=0.1,
+        once=True,
+        concurrent_runs=None,
+        run_ids={ids[0], ids[2]},
+        log=lambda _: None,
+    )
+    assert done == 2
+    with sessions() as session:
+        statuses = [run.status for run in (db.get_run(session, i) for i in ids) if run]
+    engine.dispose()
+    assert statuses == ["finished", "queued", "finished"]
 
 
 def _progress(evaluations: int, *, total: int, best: float | None = 1.234) -> Progress:
