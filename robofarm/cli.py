@@ -649,7 +649,7 @@ def _add_concurrent_runs(parser: argparse.ArgumentParser) -> None:
         metavar="auto|N",
         help=(
             "runs driven at once, sharing the farm's CPUs (default auto: as many as keep "
-            "4 tasks a generation per CPU, at most 16; see docs/cluster.md)"
+            "6 tasks a generation per CPU, at most 16; see docs/cluster.md)"
         ),
     )
 

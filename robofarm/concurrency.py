@@ -5,8 +5,9 @@ generational barrier, the CPUs its last tasks leave idle wait for the slowest on
 driven together share the CPUs (``coordinator.dispatch.CpuSlots``), so those CPUs go to
 the other runs' tasks. ``auto`` adds runs while the generations of those driven hold
 fewer than ``AUTO_TASKS_PER_CPU`` tasks per CPU of the farm: on the paper's 200-robot
-generations that is 1 run up to 50 CPUs, 2 at 64 and 6 at 256 (``robofarm bench farm``
-projects the busy share of each). The farm's CPUs are asked again at every claim, so a
+generations that is 1 run up to 33 CPUs, 2 at 64 and 8 at 256, where ``robofarm bench
+farm`` projects about 0.9 of the CPUs busy with the tasks sent longest first (one run
+alone: 0.82 at 64 CPUs, 0.33 at 256). The farm's CPUs are asked again at every claim, so a
 node that joins makes room for more runs.
 """
 
@@ -18,7 +19,7 @@ from dataclasses import dataclass
 from typing import Final
 
 AUTO: Final = "auto"
-AUTO_TASKS_PER_CPU: Final = 4
+AUTO_TASKS_PER_CPU: Final = 6
 AUTO_MAX_RUNS: Final = 16
 """Beyond this, more runs at once add database load and memory, not busy CPUs."""
 

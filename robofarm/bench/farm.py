@@ -17,8 +17,10 @@ time. Per generation of ``N`` tasks on ``W`` CPUs lasting ``T`` seconds:
 
 Generation 0 includes the start of Ray's worker processes and is reported apart; the
 throughput counts the later generations only. ``project`` turns the measured task times
-into the model of docs/cluster.md: a generation as FIFO list scheduling of its tasks on
-``W`` CPUs, with the measured round trip per task.
+into the model of docs/cluster.md: a generation as list scheduling of its tasks on ``W``
+CPUs, with the measured round trip per task, in breeding order ("before") or longest
+predicted first ("after", what the coordinator does: ``coordinator.ordering``), each task
+drawn with the prediction the coordinator made for it from its parent's measured time.
 """
 
 from __future__ import annotations
@@ -33,10 +35,19 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from sqlalchemy.orm import Session
 
-from robofarm import db
+from robofarm import db, robot
+from robofarm.concurrency import RunsAtOnce
 from robofarm.coordinator.config import RunConfig, build_config
 from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher
+from robofarm.coordinator.ordering import (
+    DispatchOrder,
+    Parent,
+    built_size,
+    dispatch_order,
+    predicted_seconds,
+)
 from robofarm.coordinator.runner import Coordinator
 from robofarm.worker.task import TaskRequest, TaskResult
 
@@ -131,11 +142,42 @@ def bench_config(*, quick: bool, seed: int) -> RunConfig:
     )
 
 
-def _drive(workers: int, configs: Sequence[RunConfig]) -> tuple[list[TimingDispatcher], float]:
+def predictions(session: Session, run_id: int) -> list[tuple[float, float]]:
+    """(predicted, measured) seconds of every task of a generation after the first, the
+    prediction as the coordinator made it from the parent's measured time."""
+    run = db.get_run(session, run_id)
+    if run is None:
+        raise ValueError(f"run_id: no run {run_id}")
+    generations = [db.robots_of_generation(session, run_id, g) for g in range(run.generation + 1)]
+    by_id = {r.robot_id: r for rows in generations for r in rows}
+    size_of: dict[int, int] = {}
+
+    def size(robot_id: int) -> int:
+        if robot_id not in size_of:
+            size_of[robot_id] = built_size(robot.loads(by_id[robot_id].genome))
+        return size_of[robot_id]
+
+    pairs = []
+    for rows in generations[1:]:
+        timed = [r for r in rows if r.wall_seconds is not None and r.parent_id in by_id]
+        parents = [
+            Parent(size=size(p), wall_seconds=by_id[p].wall_seconds)
+            for p in (r.parent_id for r in timed)
+            if p is not None
+        ]
+        guess = predicted_seconds([size(r.robot_id) for r in timed], parents)
+        pairs += [(g, float(r.wall_seconds or 0.0)) for g, r in zip(guess, timed, strict=True)]
+    return pairs
+
+
+def _drive(
+    workers: int, configs: Sequence[RunConfig]
+) -> tuple[list[TimingDispatcher], float, list[tuple[float, float]]]:
     """Drive the runs of ``configs`` at once on an embedded Ray of ``workers`` CPUs, as
     ``robofarm serve --concurrent-runs`` does (several runs share the CPUs through
     ``RayDispatcher.sibling``; a single run uses the farm's own dispatcher). Returns each
-    run's timing dispatcher and the wall seconds from the first dispatch to the last result."""
+    run's timing dispatcher, the wall seconds from the first dispatch to the last result,
+    and the (predicted, measured) seconds of their tasks after generation 0."""
     with tempfile.TemporaryDirectory(prefix="robofarm-bench-farm-") as tmp:
         engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
         db.migrate(engine)
@@ -159,6 +201,8 @@ def _drive(workers: int, configs: Sequence[RunConfig]) -> tuple[list[TimingDispa
                 ]
                 for future in futures:
                     future.result()
+            with sessions() as session:
+                pairs = [pair for run_id in ids for pair in predictions(session, run_id)]
         finally:
             wall = time.perf_counter() - start
             for timer in timers:
@@ -166,22 +210,35 @@ def _drive(workers: int, configs: Sequence[RunConfig]) -> tuple[list[TimingDispa
             if len(ids) > 1:
                 farm.close()  # the siblings above did not own the cluster
             engine.dispose()
-    return timers, wall
+    return timers, wall, pairs
 
 
-def measure(workers: int, config: RunConfig) -> list[GenerationTiming]:
-    """Drive one run of ``config`` on an embedded Ray of ``workers`` CPUs."""
-    timers, _ = _drive(workers, [config])
-    return timers[0].generations
+def measure(
+    workers: int, config: RunConfig
+) -> tuple[list[GenerationTiming], list[tuple[float, float]]]:
+    """Drive one run of ``config`` on an embedded Ray of ``workers`` CPUs: its generations'
+    timings and its tasks' (predicted, measured) seconds."""
+    timers, _, pairs = _drive(workers, [config])
+    return timers[0].generations, pairs
 
 
 def measure_concurrent(workers: int, configs: Sequence[RunConfig]) -> tuple[int, float, float]:
     """The runs at once on ``workers`` CPUs: their evaluations, the wall seconds, and the
     busy share of the CPUs over that time."""
-    timers, wall = _drive(workers, configs)
+    timers, wall, _ = _drive(workers, configs)
     generations = [g for t in timers for g in t.generations]
     busy = sum(g.busy for g in generations)
     return sum(g.evaluations for g in generations), wall, busy / (workers * wall)
+
+
+def _spearman(pairs: Sequence[tuple[float, float]]) -> float:
+    """Rank agreement of the predictions with the measured times."""
+    from scipy.stats import spearmanr
+
+    if len(pairs) < 3:
+        return float("nan")
+    predicted, measured = zip(*pairs, strict=True)
+    return float(spearmanr(predicted, measured).statistic)
 
 
 def _steady(generations: Sequence[GenerationTiming]) -> Sequence[GenerationTiming]:
@@ -214,16 +271,30 @@ def project(
     concurrent_runs: int = 1,
     repeats: int = 200,
     seed: int = 0,
+    order: DispatchOrder = "as-bred",
+    predicted: Sequence[float] | None = None,
 ) -> float:
     """Expected CPU efficiency (busy / capacity) of ``concurrent_runs`` runs whose
     generations share ``workers`` CPUs, with task times drawn from ``task_seconds``.
-    Runs in step is the pessimistic case: their barriers coincide."""
+    Runs in step is the pessimistic case: their barriers coincide.
+
+    ``longest-first`` sorts each run's tasks by ``predicted`` (drawn with its task: the
+    prediction made for it), and the runs take the CPUs in turn, as their dispatchers do
+    with a shared budget. ``as-bred`` is breeding order, unrelated to the task times.
+    """
     rng = np.random.default_rng(seed)
     pool = np.asarray(task_seconds, dtype=float)
-    n = tasks_per_generation * concurrent_runs
+    guesses = pool if predicted is None else np.asarray(predicted, dtype=float)
+    if guesses.shape != pool.shape:
+        raise ValueError(f"predicted: expected {pool.size} values, got {guesses.size}")
     shares = []
     for _ in range(repeats):
-        durations = rng.choice(pool, size=n, replace=True)
+        runs = []
+        for _ in range(concurrent_runs):
+            drawn = rng.integers(0, pool.size, size=tasks_per_generation)
+            ranked = dispatch_order(guesses[drawn].tolist(), order)
+            runs.append(pool[drawn][ranked])
+        durations = np.stack(runs, axis=1).ravel()  # in turn: each run's 1st, then 2nd, ...
         wall = simulate_generation(durations.tolist(), workers, round_trip)
         shares.append(float(durations.sum()) / (workers * wall))
     return statistics.fmean(shares)
@@ -232,68 +303,112 @@ def project(
 STUDY_RUNS_PER_KIND = 24  # 2 selection schemes x 12 repetitions, with and without learning
 STUDY_EVALUATIONS_PER_RUN = 1_000_000
 STUDY_CONCURRENT_RUNS = 12
+STUDY_TASKS_PER_GENERATION = 200
 TASK_KINDS = {"learning_30": 30, "learning_1": 1}
+ORDERS: dict[str, DispatchOrder] = {"before": "as-bred", "after": "longest-first"}
+GOAL_ONE_RUN_64_CPUS = 0.9
+
+
+def _runs_at(workers: int) -> dict[str, int]:
+    """The concurrent runs projected: one, ``auto``'s choice, 4 and the 12 of a study."""
+    auto = RunsAtOnce(fixed=None).expected(tasks=STUDY_TASKS_PER_GENERATION, cpus=workers)
+    return {"1_runs": 1, f"auto_{auto}_runs": auto, "4_runs": 4, "12_runs": STUDY_CONCURRENT_RUNS}
 
 
 def study_projection(
-    *, task_seconds: Sequence[float], eval_s: float, round_trip: float
+    *,
+    task_seconds: Sequence[float],
+    predicted: Sequence[float],
+    eval_s: float,
+    round_trip: float,
 ) -> dict[str, object]:
-    """Efficiency at 64 and 256 CPUs, and the CPU-hours and wall time of the paper's study.
+    """Efficiency at 64 and 256 CPUs, before (breeding order) and after (longest predicted
+    first), and the CPU-hours and wall time of the paper's study.
 
-    ``task_seconds`` is the measured task-time distribution normalised to mean 1.
+    ``task_seconds`` is the measured task-time distribution normalised to mean 1,
+    ``predicted`` the prediction made for each of those tasks (same unit).
     """
-    efficiency: dict[str, dict[str, float]] = {}
-    wall_hours: dict[str, float] = {}
+    efficiency: dict[str, dict[str, dict[str, float]]] = {}
+    wall_hours: dict[str, dict[str, float]] = {}
     cpu_hours = 0.0
     for kind, samples in TASK_KINDS.items():
         task = samples * eval_s
         scaled = [t * task for t in task_seconds]
+        guesses = [p * task for p in predicted]
         efficiency[kind] = {
-            f"{w}_cpus_{r}_runs": round(
-                project(
-                    task_seconds=scaled,
-                    round_trip=round_trip,
-                    workers=w,
-                    tasks_per_generation=200,
-                    concurrent_runs=r,
-                    repeats=50 if r > 4 else 200,
-                ),
-                4,
-            )
-            for w in (64, 256)
-            for r in (1, 4, STUDY_CONCURRENT_RUNS)
+            label: {
+                f"{w}_cpus_{name}": round(
+                    project(
+                        task_seconds=scaled,
+                        predicted=guesses,
+                        round_trip=round_trip,
+                        workers=w,
+                        tasks_per_generation=STUDY_TASKS_PER_GENERATION,
+                        concurrent_runs=r,
+                        repeats=50 if r > 4 else 200,
+                        order=order,
+                    ),
+                    4,
+                )
+                for w in (64, 256)
+                for name, r in _runs_at(w).items()
+            }
+            for label, order in ORDERS.items()
         }
         kind_cpu_h = STUDY_RUNS_PER_KIND * STUDY_EVALUATIONS_PER_RUN * eval_s / 3600
         cpu_hours += kind_cpu_h
         for w in (64, 256):
-            share = efficiency[kind][f"{w}_cpus_{STUDY_CONCURRENT_RUNS}_runs"]
-            wall_hours[str(w)] = wall_hours.get(str(w), 0.0) + kind_cpu_h / (w * share)
+            auto = next(n for n in _runs_at(w) if n.startswith("auto"))
+            for label, key in (
+                ("before_1_run_at_a_time", f"{w}_cpus_1_runs"),
+                ("before_12_runs", f"{w}_cpus_12_runs"),
+                ("after_auto", f"{w}_cpus_{auto}"),
+                ("after_12_runs", f"{w}_cpus_12_runs"),
+            ):
+                share = efficiency[kind][label.split("_")[0]][key]
+                hours = wall_hours.setdefault(label, {})
+                hours[str(w)] = hours.get(str(w), 0.0) + kind_cpu_h / (w * share)
+    one_run = efficiency["learning_30"]["after"]["64_cpus_1_runs"]
     return {
         "eval_s": round(eval_s, 4),
         "task_s": {k: round(n * eval_s, 3) for k, n in TASK_KINDS.items()},
         "efficiency": efficiency,
+        "goal_one_run_64_cpus": {
+            "before": efficiency["learning_30"]["before"]["64_cpus_1_runs"],
+            "after": one_run,
+            "goal": GOAL_ONE_RUN_64_CPUS,
+            "met": one_run >= GOAL_ONE_RUN_64_CPUS,
+        },
         "study_cpu_hours": round(cpu_hours),
-        "study_wall_hours": {w: round(h, 1) for w, h in wall_hours.items()},
+        "study_wall_hours": {
+            label: {w: round(h, 1) for w, h in hours.items()} for label, hours in wall_hours.items()
+        },
     }
 
 
 def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     config = bench_config(quick=quick, seed=seed)
-    timings = {w: measure(w, config) for w in (1, 2)}
+    measured = {w: measure(w, config) for w in (1, 2)}
+    timings = {w: m[0] for w, m in measured.items()}
+    pairs = [pair for m in measured.values() for pair in m[1]]
     throughput = {w: _throughput(g) for w, g in timings.items()}
     # Two runs at once on the 2 CPUs: whole runs, generation 0 included, against the
     # 1-CPU run over its whole length too.
     pair = [config, config.model_copy(update={"seed": config.seed + 1})]
     pair_evaluations, pair_wall, pair_busy = measure_concurrent(2, pair)
     one_all = sum(g.evaluations for g in timings[1]) / sum(g.wall for g in timings[1])
-    tasks = [s for gs in timings.values() for g in _steady(gs) for s in g.task_seconds]
+    # The tasks after generation 0 (whose parents were timed), each with its prediction.
+    tasks = [t for _, t in pairs]
     mean_task = statistics.fmean(tasks)
     two = _steady(timings[2])
     round_trip = sum(g.round_trip_idle for g in two) / sum(g.tasks for g in two)
     # One 30-s evaluation under the bench's physics, from its own tasks.
     eval_s = mean_task / config.learning_budget * (30.0 / config.duration)
     projection = study_projection(
-        task_seconds=[t / mean_task for t in tasks], eval_s=eval_s, round_trip=round_trip
+        task_seconds=[t / mean_task for t in tasks],
+        predicted=[p / mean_task for p, _ in pairs],
+        eval_s=eval_s,
+        round_trip=round_trip,
     )
     return {
         "config": {
@@ -315,15 +430,18 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
             "mean": round(mean_task, 3),
             "cv": round(statistics.pstdev(tasks) / mean_task, 3),
             "max_over_mean": round(max(tasks) / mean_task, 3),
+            "prediction_spearman": round(_spearman(pairs), 3),
         },
         "round_trip_s_per_task": round(round_trip, 4),
         "projection": projection,
         "note": (
             "efficiency = throughput(2) / (2 * throughput(1)) over generations after the "
             "first; shares are of W * generation wall time; projections replay the measured "
-            "task-time distribution, scaled to a paper task (30 samples or 1, 30 s), as FIFO "
+            "task-time distribution, scaled to a paper task (30 samples or 1, 30 s), as "
             "list scheduling of 200 tasks per run with the measured round trip, R runs in "
-            "step sharing the CPUs; the study is 24 runs of each kind, 1e6 evaluations each, "
-            f"run {STUDY_CONCURRENT_RUNS} at a time."
+            "step sharing the CPUs, before: in breeding order, after: longest predicted "
+            "first (each task drawn with the prediction the coordinator made for it); auto "
+            "is --concurrent-runs auto's choice; the study is 24 runs of each kind, 1e6 "
+            "evaluations each."
         ),
     }

@@ -30,8 +30,10 @@ def test_a_fixed_number_claims_up_to_it_whatever_the_farm() -> None:
         RunsAtOnce(fixed=0)
 
 
-@pytest.mark.parametrize(("cpus", "expected"), [(2, 1), (50, 1), (64, 2), (256, 6), (4096, 16)])
-def test_auto_claims_runs_until_their_generations_hold_4_tasks_per_cpu(
+@pytest.mark.parametrize(
+    ("cpus", "expected"), [(2, 1), (33, 1), (34, 2), (64, 2), (256, 8), (4096, 16)]
+)
+def test_auto_claims_runs_until_their_generations_hold_6_tasks_per_cpu(
     cpus: int, expected: int
 ) -> None:
     runs = RunsAtOnce(fixed=None)

@@ -84,7 +84,7 @@ def _queue(sessions: db.SessionFactory, seeds: Sequence[int]) -> list[int]:
 @pytest.mark.ray
 @pytest.mark.slow
 def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path: Path) -> None:
-    """``auto`` on 2 CPUs with 4 robots a generation: 2 runs at once (8 tasks, 4 a CPU)."""
+    """``auto`` on 2 CPUs with 4 robots a generation: 3 runs at once (12 tasks, 6 a CPU)."""
     from robofarm.coordinator.dispatch import RayDispatcher
 
     dumps = {}
@@ -125,10 +125,9 @@ def test_concurrent_runs_on_a_shared_farm_equal_runs_one_after_another(tmp_path:
             # Both were driven at once: each started before the other finished.
             assert second.started_at < first.finished_at
             assert first.started_at < second.finished_at
-            # ... and not three: the third started after one of them had finished.
-            third = rows[2]
+            third = rows[2]  # ... and the third with them
             assert third is not None and third.started_at is not None
-            assert third.started_at > min(first.finished_at, second.finished_at)
+            assert third.started_at < min(first.finished_at, second.finished_at)
             assert any(line.startswith("concurrent runs: auto") for line in logged)
     assert dumps["serial"] == dumps["concurrent"]
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -54,6 +55,20 @@ def test_projection_efficiency_falls_with_cpus_and_recovers_with_concurrent_runs
     assert many < shared < 1.0
 
 
+def test_longest_first_shortens_the_tail_as_far_as_its_predictions_rank_the_tasks() -> None:
+    rng = np.random.default_rng(1)
+    tasks = rng.lognormal(0.0, 0.5, size=400).tolist()
+    noise = rng.lognormal(0.0, 0.3, size=400)
+    kwargs = {"task_seconds": tasks, "round_trip": 0.0, "workers": 64, "tasks_per_generation": 200}
+    bred = project(**kwargs, order="as-bred")
+    perfect = project(**kwargs, order="longest-first", predicted=tasks)
+    rough = project(**kwargs, order="longest-first", predicted=(np.array(tasks) * noise).tolist())
+    reversed_ = project(**kwargs, order="longest-first", predicted=[-t for t in tasks])
+    assert reversed_ < bred < rough < perfect <= 1.0
+    with pytest.raises(ValueError, match="predicted"):
+        project(**kwargs, order="longest-first", predicted=tasks[:3])
+
+
 @pytest.mark.ray
 @pytest.mark.slow
 def test_bench_farm_runs_the_same_work_on_one_and_two_cpus() -> None:
@@ -70,3 +85,11 @@ def test_bench_farm_runs_the_same_work_on_one_and_two_cpus() -> None:
     assert isinstance(pair, dict) and 0.0 < pair["busy_share"] <= 1.0
     efficiency = report["efficiency"]
     assert isinstance(efficiency, float) and 0.0 < efficiency <= 1.2
+    projection = report["projection"]
+    assert isinstance(projection, dict)
+    goal = projection["goal_one_run_64_cpus"]
+    assert 0.0 < goal["before"] <= 1.0 and 0.0 < goal["after"] <= 1.0
+    assert goal["met"] == (goal["after"] >= 0.9)
+    shares = projection["efficiency"]["learning_30"]
+    assert set(shares) == {"before", "after"}
+    assert "64_cpus_auto_2_runs" in shares["after"] and "256_cpus_auto_8_runs" in shares["after"]
