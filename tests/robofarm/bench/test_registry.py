@@ -35,6 +35,7 @@ def test_the_bench_choices_are_the_registry() -> None:
         "paper",
         "learn-reference",
         "render",
+        "api",
     ]
     for name, benchmark in BENCHMARKS.items():
         assert benchmark.name == name and benchmark.help and "\n" not in benchmark.help
