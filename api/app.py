@@ -7,16 +7,21 @@ listens (exit 2 or 1, one line) instead of surfacing as errors to clients later.
 
 from __future__ import annotations
 
+import inspect
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
+import anyio.to_thread
 from fastapi import FastAPI, Request, status
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from sqlalchemy.exc import DBAPIError, OperationalError
+from sqlalchemy.pool import QueuePool
 
 from robofarm import db
+from robofarm.api.cache import FinishedRunCache, run_version
 from robofarm.api.docs import install_docs
 from robofarm.api.guard import BodyGuard, validation_error
 from robofarm.api.media import MediaStore, default_media_dir
@@ -28,6 +33,19 @@ from robofarm.worker.render import View
 
 log = logging.getLogger(__name__)
 
+WORKER_THREADS = 8
+"""Threads the (synchronous) routes run in, as many as the engine's pooled connections.
+Starlette's default of 40 only made the threads fight over the GIL: under 20 concurrent
+clients on 2 cores, 8 answer as many requests per second with a far shorter tail."""
+
+_NO_TELEMETRY: dict[str, Any] = (
+    {"telemetry": {"tracing": False, "metrics": False, "logs": False}}
+    if "telemetry" in inspect.signature(FastAPI.__init__).parameters
+    else {}
+)
+"""FastAPI's OpenTelemetry hook (0.16x) looked for a tracer provider on every request,
+about 5 % of a light request's time; robofarm exports no telemetry."""
+
 
 def create_app(
     *,
@@ -36,6 +54,7 @@ def create_app(
     settings: ApiSettings | None = None,
     api_token: str | None = None,
     auth_reads: bool = False,
+    cache_finished: bool = False,
 ) -> FastAPI:
     """The API over ``database_url`` (default: ``$ROBOFARM_DATABASE_URL``, else the SQLite
     file ``robofarm.sqlite``), migrated to the current schema as every CLI command does.
@@ -46,12 +65,20 @@ def create_app(
     limits this server enforces (default: ``ApiSettings.from_env()``; a bad variable is a
     ``ValueError`` naming it). With ``api_token``, every mutating request needs it as a
     bearer token, and so does every read with ``auth_reads`` (``api.auth``); without one
-    (a server on loopback) there is no authentication.
+    (a server on loopback) there is no authentication. With ``cache_finished`` (as
+    ``robofarm serve`` runs it) the answers about finished runs are kept in memory
+    (``api.cache``).
     """
     if api_token is not None and not api_token.strip():
         raise ValueError("api_token: empty")
     rules = ApiSettings.from_env() if settings is None else settings
+    # Every route runs in one of WORKER_THREADS threads, each with at most one session: a
+    # pool that size never opens and closes connections under load (the default 5 + 10
+    # overflow churned a connection per request past 5 at once).
     engine = db.make_engine(database_url)
+    if isinstance(engine.pool, QueuePool):  # not an in-memory SQLite's per-thread pool
+        engine.dispose()
+        engine = db.make_engine(database_url, pool_size=WORKER_THREADS, max_overflow=WORKER_THREADS)
     try:
         db.migrate(engine)
     except BaseException:
@@ -66,6 +93,7 @@ def create_app(
 
     @asynccontextmanager
     async def lifespan(_: FastAPI) -> AsyncIterator[None]:
+        anyio.to_thread.current_default_thread_limiter().total_tokens = WORKER_THREADS
         yield
         store.close()  # no video is drawn for a server that stopped
         engine.dispose()  # close pooled connections when the server stops
@@ -91,6 +119,13 @@ def create_app(
     app.state.sessions = db.session_factory(engine)
     app.state.media = store
     app.include_router(api_router)
+    if cache_finished:
+        app.add_middleware(
+            FinishedRunCache,
+            version=run_version(engine),
+            token=lambda: app.state.api_token,
+            auth_reads=lambda: app.state.auth_reads,
+        )
     install_docs(app)
     app.add_exception_handler(db.NotFoundError, _not_found)
     app.add_exception_handler(OperationalError, _database_unavailable)

@@ -6,9 +6,10 @@ uncommitted leaks into the next; routes that write commit themselves.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import AsyncIterator
 from typing import Annotated
 
+import anyio.to_thread
 from fastapi import Depends, Path, Request
 from sqlalchemy.orm import Session
 
@@ -29,10 +30,24 @@ def get_sessions(request: Request) -> db.SessionFactory:
     return sessions
 
 
-def get_session(sessions: Annotated[db.SessionFactory, Depends(get_sessions)]) -> Iterator[Session]:
-    """The request's session; closed (rolling back whatever was not committed) after it."""
-    with sessions() as session:
+async def get_session(
+    sessions: Annotated[db.SessionFactory, Depends(get_sessions)],
+) -> AsyncIterator[Session]:
+    """The request's session; closed (rolling back whatever was not committed) after it.
+
+    Made and closed here, on the event loop, rather than in a worker thread as a plain
+    generator would be (a thread hop each way, which cost more than the request's
+    queries): making one opens nothing, and closing a SQLite session is a local call.
+    Closing a PostgreSQL one is a round trip to the server, so that is done in a thread.
+    """
+    session = sessions()
+    try:
         yield session
+    finally:
+        if session.get_bind().dialect.name == "sqlite":
+            session.close()
+        else:
+            await anyio.to_thread.run_sync(session.close)
 
 
 SessionDep = Annotated[Session, Depends(get_session)]

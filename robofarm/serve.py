@@ -272,7 +272,9 @@ def serve(
     engine: Engine | None = None
     try:
         # a bad URL: ValueError; the database down: OperationalError
-        app = create_app(database_url=database_url, api_token=token, auth_reads=auth_reads)
+        app = create_app(
+            database_url=database_url, api_token=token, auth_reads=auth_reads, cache_finished=True
+        )
         if coordinator:
             # In the main thread, where ray.init belongs, before the server starts (so a farm
             # that refuses us is one line) and before the signals are taken over: ray.init
