@@ -29,6 +29,10 @@ class TaskRequest:
     learning_budget: int
     seed: int
     terrain: str = "rough"
+    x0: tuple[float, ...] | None = None
+    """The first sample's controller parameters, in place of the genome's own: a post-hoc
+    job continues from a robot's learned ones. None (every run's robots) keeps the
+    genome's; the vector must have the genome's length and lie in [0, 1]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -97,6 +101,8 @@ def run_task(request: TaskRequest) -> TaskResult:
     started = time.perf_counter()
     try:
         genome = robot.loads(request.genome)
+        if request.x0 is not None:
+            genome = robot.with_parameters(genome, request.x0)
         preset = get_preset(request.physics).with_duration(request.duration)
         preset = preset.with_terrain(request.terrain)
         settings = LearningSettings(budget=request.learning_budget)
