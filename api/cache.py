@@ -10,6 +10,12 @@ deleted run is therefore a 404 at once, and anything that writes the run's row (
 a status change) drops its answers. Answers carry an ``ETag``; a client sending it back
 in ``If-None-Match`` gets a 304 without a body.
 
+Identical reads that come in together share one answer: a read of a live run, the lists
+of runs and studies, a study and its curves are computed once for all the identical
+requests (same path, query and token) that arrived before that computation started, so
+20 dashboards polling one live run cost one query round, not 20, and no answer is older
+than its request.
+
 A hand edit of a finished run's robots, samples or statistics under a running server is
 the one change this does not see (the run's row is untouched): restart the server, or
 create the app with ``cache_finished=False`` (the default of ``create_app``; ``robofarm
@@ -25,10 +31,10 @@ import re
 import threading
 import time
 from collections import OrderedDict
-from collections.abc import Awaitable, Callable, MutableMapping
+from collections.abc import Awaitable, Callable, Hashable, MutableMapping
 from dataclasses import dataclass
 from datetime import datetime
-from typing import Any
+from typing import Any, Generic, TypeVar
 
 import anyio
 import anyio.to_thread
@@ -48,6 +54,10 @@ CACHED_PATH = re.compile(
     r"^/runs/([1-9][0-9]{0,9})(?:/generations|/best|/robots(?:/[0-9]{1,10})?(?:/samples)?)?$"
 )
 """The JSON reads of one run (not media, not ``/mjcf``'s download, not ``/cancel``)."""
+
+SHARED_PATH = re.compile(r"^/(?:runs|studies(?:/[0-9]{1,10}(?:/curves)?)?)$")
+"""Other reads whose identical concurrent requests share one answer: the lists of runs and
+studies, a study and its curves."""
 
 LIVE_RECHECK_SECONDS = 1.0
 """A run seen not finished is not looked up again for this long: its answers pass
@@ -83,51 +93,58 @@ def final(version: Version | None) -> bool:
     return version is not None and version[0] == "finished" and version[2] is None
 
 
-class _Checks:
-    """A run's version read in a worker thread, one read at a time per run, shared by
-    every request that arrived before that read started: 20 clients asking about one run
-    cost one query and one thread hop per round, not 20, and no answer rests on a read
-    older than its request."""
+K = TypeVar("K", bound=Hashable)
+V = TypeVar("V")
 
-    def __init__(self, read: Callable[[int], Version | None]) -> None:
-        self._read = read
-        self._queued: dict[int, asyncio.Future[Version | None]] = {}
-        self._running: set[int] = set()
+
+class _SingleFlight(Generic[K, V]):
+    """One computation at a time per key, shared by every caller that came in before it
+    started: 20 clients asking the same thing cost one computation per round, not 20, and
+    no caller gets a result computed before it asked (one arriving during a computation
+    waits for the next)."""
+
+    def __init__(self) -> None:
+        self._queued: dict[K, tuple[asyncio.Future[V], Callable[[], Awaitable[V]]]] = {}
+        self._running: set[K] = set()
         self._tasks: set[asyncio.Future[None]] = set()
-        self._limiter = anyio.CapacityLimiter(4)
 
-    async def version(self, run_id: int) -> Version | None:
-        slot = self._queued.get(run_id)
-        if slot is None:
-            slot = asyncio.get_running_loop().create_future()
-            self._queued[run_id] = slot
-            if run_id not in self._running:
-                self._running.add(run_id)
-                task = asyncio.ensure_future(self._drain(run_id))
+    async def get(self, key: K, compute: Callable[[], Awaitable[V]]) -> V:
+        queued = self._queued.get(key)
+        if queued is None:
+            queued = (asyncio.get_running_loop().create_future(), compute)
+            self._queued[key] = queued
+            if key not in self._running:
+                self._running.add(key)
+                task = asyncio.ensure_future(self._drain(key))
                 self._tasks.add(task)
                 task.add_done_callback(self._tasks.discard)
-        return await asyncio.shield(slot)
+        return await asyncio.shield(queued[0])
 
-    async def _drain(self, run_id: int) -> None:
-        """Read for the requests queued on ``run_id`` until none are left; a request that
-        comes in during a read waits for the next one."""
+    async def _drain(self, key: K) -> None:
         try:
-            while (slot := self._queued.pop(run_id, None)) is not None:
+            while (queued := self._queued.pop(key, None)) is not None:
+                slot, compute = queued
                 try:
-                    value = await anyio.to_thread.run_sync(
-                        self._read, run_id, limiter=self._limiter
-                    )
+                    value = await compute()
                 except BaseException as error:
                     slot.set_exception(error)
+                    slot.exception()  # retrieved: a caller that left must not log it
                     if not isinstance(error, Exception):
                         raise
                 else:
                     slot.set_result(value)
         finally:
-            self._running.discard(run_id)
-            left = self._queued.pop(run_id, None)
-            if left is not None:  # cancelled (the server stopping): nobody reads for them
-                left.set_exception(SQLAlchemyError("the server is stopping"))
+            self._running.discard(key)
+            left = self._queued.pop(key, None)
+            if left is not None:  # cancelled (the server stopping): nobody computes for them
+                left[0].cancel()
+
+
+@dataclass(frozen=True, slots=True)
+class _Answer:
+    status: int
+    headers: list[tuple[bytes, bytes]]
+    body: bytes
 
 
 class FinishedRunCache:
@@ -155,25 +172,34 @@ class FinishedRunCache:
         self._live: dict[int, float] = {}
         self._lock = threading.Lock()
         self._boot = hashlib.sha256(str(time.time_ns()).encode()).hexdigest()[:8]
-        self._checks = _Checks(version)
+        self._limiter = anyio.CapacityLimiter(4)
+        self._checks: _SingleFlight[int, Version | None] = _SingleFlight()
+        self._reads: _SingleFlight[tuple[str, bytes, bytes], _Answer] = _SingleFlight()
 
     async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
         if scope["type"] != "http" or scope["method"] != "GET":
             await self.app(scope, receive, send)
             return
-        match = CACHED_PATH.match(scope["path"])
-        if match is None or int(match[1]) > MAX_ID or not self._may_read(scope):
+        path = scope["path"]
+        match = CACHED_PATH.match(path)
+        if match is None or int(match[1]) > MAX_ID:
+            if SHARED_PATH.match(path):
+                await self._send(await self._read(scope), send)
+            else:
+                await self.app(scope, receive, send)
+            return
+        if not self._may_read(scope):  # the routes answer the 401
             await self.app(scope, receive, send)
             return
         run_id = int(match[1])
-        key = (scope["path"], scope.get("query_string", b""))
+        key = (path, scope.get("query_string", b""))
         now = time.monotonic()
         entry = self._entries.get(key)
         if entry is None and self._live.get(run_id, 0.0) > now:
-            await self.app(scope, receive, send)
+            await self._send(await self._read(scope), send)
             return
         try:
-            version = await self._checks.version(run_id)
+            version = await self._checks.get(run_id, lambda: self._check(run_id))
         except SQLAlchemyError:  # the database down or locked: the routes answer it (503) as ever
             await self.app(scope, receive, send)
             return
@@ -183,17 +209,79 @@ class FinishedRunCache:
                 self._live[run_id] = now + LIVE_RECHECK_SECONDS
                 if len(self._live) > 10_000:
                     self._live = {k: v for k, v in self._live.items() if v > now}
-            await self.app(scope, receive, send)
+            await self._send(await self._read(scope), send)
             return
         self._live.pop(run_id, None)
-        if entry is not None and entry.version == version:
+        if entry is None or entry.version != version:
+            assert version is not None
+            answer = await self._read(scope)
+            if answer.status != 200:
+                await self._send(answer, send)
+                return
+            etag = f'W/"{self._boot}-{_stamp(version)}"'.encode("ascii")
+            headers = [*answer.headers, (b"etag", etag), (b"cache-control", b"no-cache")]
+            entry = _Entry(version, etag, headers, answer.body)
+            self._store(key, entry)
+        else:
             with self._lock:
                 if key in self._entries:
                     self._entries.move_to_end(key)
-            await self._answer(entry, scope, send)
-            return
-        assert version is not None
-        await self._pass_and_keep(key, version, scope, receive, send)
+        for name, value in scope["headers"]:
+            if name.lower() == b"if-none-match" and _matches(value, entry.etag):
+                headers = [(b"etag", entry.etag), (b"cache-control", b"no-cache")]
+                await self._send(_Answer(304, headers, b""), send)
+                return
+        await self._send(_Answer(200, entry.headers, entry.body), send)
+
+    async def _check(self, run_id: int) -> Version | None:
+        return await anyio.to_thread.run_sync(self._version, run_id, limiter=self._limiter)
+
+    async def _read(self, scope: Scope) -> _Answer:
+        """The routes' answer to this request, computed once for all the identical
+        requests that came in before the computation started (``_SingleFlight``)."""
+        auth = b""
+        for name, value in scope["headers"]:
+            if name.lower() == b"authorization":
+                auth = value
+        key = (scope["path"], scope.get("query_string", b""), auth)
+        return await self._reads.get(key, lambda: self._render(dict(scope)))
+
+    async def _render(self, scope: Scope) -> _Answer:
+        """Run the routes on ``scope`` (a GET: no body), keeping what they send."""
+        done = asyncio.Event()
+        asked = False
+        status = 500
+        headers: list[tuple[bytes, bytes]] = []
+        chunks: list[bytes] = []
+
+        async def receive() -> Message:
+            nonlocal asked
+            if not asked:
+                asked = True
+                return {"type": "http.request", "body": b"", "more_body": False}
+            await done.wait()
+            return {"type": "http.disconnect"}
+
+        async def send(message: Message) -> None:
+            nonlocal status, headers
+            if message["type"] == "http.response.start":
+                status = int(message["status"])
+                headers = list(message.get("headers", []))
+            elif message["type"] == "http.response.body":
+                chunks.append(bytes(message.get("body", b"")))
+
+        try:
+            await self.app(scope, receive, send)
+        finally:
+            done.set()
+        return _Answer(status, headers, b"".join(chunks))
+
+    @staticmethod
+    async def _send(answer: _Answer, send: Send) -> None:
+        await send(
+            {"type": "http.response.start", "status": answer.status, "headers": answer.headers}
+        )
+        await send({"type": "http.response.body", "body": answer.body})
 
     def _may_read(self, scope: Scope) -> bool:
         token = self._token()
@@ -207,51 +295,6 @@ class FinishedRunCache:
         return scheme.lower() == b"bearer" and hmac.compare_digest(
             rest.strip(), token.encode("utf-8")
         )
-
-    async def _answer(self, entry: _Entry, scope: Scope, send: Send) -> None:
-        for name, value in scope["headers"]:
-            if name.lower() == b"if-none-match" and _matches(value, entry.etag):
-                headers = [(b"etag", entry.etag), (b"cache-control", b"no-cache")]
-                await send({"type": "http.response.start", "status": 304, "headers": headers})
-                await send({"type": "http.response.body", "body": b""})
-                return
-        await send({"type": "http.response.start", "status": 200, "headers": entry.headers})
-        await send({"type": "http.response.body", "body": entry.body})
-
-    async def _pass_and_keep(
-        self, key: tuple[str, bytes], version: Version, scope: Scope, receive: Receive, send: Send
-    ) -> None:
-        """The route's answer, sent on as it comes and kept when it is a whole 200."""
-        etag = f'W/"{self._boot}-{_stamp(version)}"'.encode("ascii")
-        started: Message | None = None
-        chunks: list[bytes] = []
-        size = 0
-
-        async def keep(message: Message) -> None:
-            nonlocal started, size
-            if message["type"] == "http.response.start":
-                started = message
-                if message["status"] == 200:
-                    message = {
-                        **message,
-                        "headers": [
-                            *message.get("headers", []),
-                            (b"etag", etag),
-                            (b"cache-control", b"no-cache"),
-                        ],
-                    }
-                    started = message
-            elif message["type"] == "http.response.body" and started is not None:
-                chunk = message.get("body", b"")
-                size += len(chunk)
-                chunks.append(chunk)
-                if not message.get("more_body", False) and started["status"] == 200:
-                    self._store(
-                        key, _Entry(version, etag, list(started["headers"]), b"".join(chunks))
-                    )
-            await send(message)
-
-        await self.app(scope, receive, keep)
 
     def _store(self, key: tuple[str, bytes], entry: _Entry) -> None:
         if len(entry.body) > self.max_bytes // 16:
