@@ -17,6 +17,7 @@ class Purpose(IntEnum):
     TOURNAMENT = 1
     MUTATION = 2
     LEARNING = 3
+    JOB_LEARNING = 4
 
 
 def seed_sequence(
@@ -33,3 +34,14 @@ def learning_seed(run_seed: int, generation: int, index: int) -> int:
     """A plain integer for the worker's learner: JSON-safe across Ray and the database."""
     words = seed_sequence(run_seed, Purpose.LEARNING, generation, index).generate_state(2)
     return int(words[0]) << 32 | int(words[1])
+
+
+def job_learning_seed(job_seed: int, index: int) -> int:
+    """A job task's learning seed, from the job's seed and the task's place in the job
+    (never an id or the order results come back), so a job made again, or resumed, learns
+    the same samples. 63 bits, so that it fits the signed ``job_tasks.seed`` column."""
+    sequence = np.random.SeedSequence(
+        entropy=job_seed, spawn_key=(int(Purpose.JOB_LEARNING), index)
+    )
+    words = sequence.generate_state(2)
+    return (int(words[0]) >> 1) << 32 | int(words[1])

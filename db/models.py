@@ -38,11 +38,17 @@ from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
 from robofarm.db.types import UTCDateTime, utcnow
 
 __all__ = [
+    "JOB_KINDS",
+    "JOB_STATUSES",
+    "JOB_TASK_STATUSES",
     "ROBOT_STATUSES",
     "RUN_STATUSES",
     "TERMINAL_RUN_STATUSES",
     "Base",
     "GenerationStat",
+    "Job",
+    "JobSample",
+    "JobTask",
     "PopulationMember",
     "Robot",
     "Run",
@@ -53,6 +59,11 @@ __all__ = [
 RUN_STATUSES: Final = ("queued", "running", "finished", "failed", "cancelled")
 TERMINAL_RUN_STATUSES: Final = ("finished", "failed", "cancelled")
 ROBOT_STATUSES: Final = ("pending", "done", "failed")
+JOB_STATUSES: Final = RUN_STATUSES
+JOB_TASK_STATUSES: Final = ROBOT_STATUSES
+JOB_KINDS: Final = ("posthoc",)
+"""What a job may be; a budget study will add its kind here (checked in code, not by a
+CHECK constraint, so that a new kind needs no migration)."""
 
 NAMING_CONVENTION: Final = {
     "ix": "ix_%(table_name)s_%(column_0_N_name)s",
@@ -211,6 +222,93 @@ class Sample(Base):
 
     run_id: Mapped[int] = mapped_column(Integer, primary_key=True)
     robot_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    idx: Mapped[int] = mapped_column(Integer, primary_key=True)
+    params: Mapped[list[float]] = mapped_column(JSON)
+    fitness: Mapped[float] = mapped_column(Double)
+    zeroed_by: Mapped[str | None] = mapped_column(String(16))
+
+
+class Job(Base):
+    """A batch of robot learning tasks beside the runs (revision 0004): its own config and
+    seed, driven under a lease like a run (the same columns and rules), its robots taken
+    from runs (``source_*``) but written only to ``job_tasks``, so a run's rows never
+    change. ``kind`` says what the batch is for (``posthoc``: more learning for one
+    generation's population)."""
+
+    __tablename__ = "jobs"
+    __table_args__ = (
+        CheckConstraint(f"status IN ({_in(JOB_STATUSES)})", name="status"),
+        Index(None, "status"),
+    )
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
+    kind: Mapped[str] = mapped_column(String(32))
+    name: Mapped[str | None] = mapped_column(String(200))
+    config: Mapped[dict[str, Any]] = mapped_column(ConfigJSON)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    status: Mapped[str] = mapped_column(String(16), default="queued", server_default="queued")
+    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
+    lease_owner: Mapped[str | None] = mapped_column(String(200))
+    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    error: Mapped[str | None] = mapped_column(Text)
+    # Not foreign keys, as runs.study_id: a job's results outlive the runs it read.
+    source_run_id: Mapped[int | None] = mapped_column(Integer)
+    source_study_id: Mapped[int | None] = mapped_column(Integer)
+
+
+class JobTask(Base):
+    """One robot's learning task of a job: (genome, x0 or none, budget, seed, the robot it
+    came from, and the generation whose population it was in), fixed when the job is
+    made, and its result once back. ``idx`` is the
+    task's place in the job, from which (with the job's seed) its seed was derived."""
+
+    __tablename__ = "job_tasks"
+    __table_args__ = (
+        CheckConstraint(f"status IN ({_in(JOB_TASK_STATUSES)})", name="status"),
+        Index(None, "job_id", "status"),
+        Index(None, "source_run_id", "source_robot_id"),
+    )
+
+    job_id: Mapped[int] = mapped_column(
+        Integer, ForeignKey("jobs.id", ondelete="CASCADE"), primary_key=True
+    )
+    idx: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=False)
+    source_run_id: Mapped[int | None] = mapped_column(Integer)
+    source_robot_id: Mapped[int | None] = mapped_column(Integer)
+    source_generation: Mapped[int | None] = mapped_column(Integer)
+    genome: Mapped[str] = mapped_column(Text)
+    x0: Mapped[list[float] | None] = mapped_column(JSON(none_as_null=True))
+    budget: Mapped[int] = mapped_column(Integer)
+    seed: Mapped[int] = mapped_column(BigInteger)
+    fitness_before: Mapped[float | None] = mapped_column(Double)
+    status: Mapped[str] = mapped_column(String(16), default="pending", server_default="pending")
+    fitness: Mapped[float | None] = mapped_column(Double)
+    learned_params: Mapped[list[float] | None] = mapped_column(JSON(none_as_null=True))
+    evaluations: Mapped[int | None] = mapped_column(Integer)
+    unstable_samples: Mapped[int] = mapped_column(Integer, default=0, server_default=text("0"))
+    error: Mapped[str | None] = mapped_column(Text)
+    simulation_seconds: Mapped[float | None] = mapped_column(Double)
+    optimizer_seconds: Mapped[float | None] = mapped_column(Double)
+    wall_seconds: Mapped[float | None] = mapped_column(Double)
+    node: Mapped[str | None] = mapped_column(String(255))
+    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+
+
+class JobSample(Base):
+    """Every learning sample of a job's task, as ``samples`` is for a run's robot."""
+
+    __tablename__ = "job_samples"
+    __table_args__ = (
+        ForeignKeyConstraint(
+            ["job_id", "task_idx"], ["job_tasks.job_id", "job_tasks.idx"], ondelete="CASCADE"
+        ),
+    )
+
+    job_id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    task_idx: Mapped[int] = mapped_column(Integer, primary_key=True)
     idx: Mapped[int] = mapped_column(Integer, primary_key=True)
     params: Mapped[list[float]] = mapped_column(JSON)
     fitness: Mapped[float] = mapped_column(Double)

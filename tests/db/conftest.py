@@ -111,6 +111,7 @@ def db_url(backend: str, request: pytest.FixtureRequest, tmp_path: Path) -> str:
     with engine.begin() as conn:
         conn.execute(text("DELETE FROM runs"))
         conn.execute(text("DELETE FROM studies"))
+        conn.execute(text("DELETE FROM jobs"))
     engine.dispose()
     return url
 

@@ -25,7 +25,7 @@ def test_upgrade_keeps_old_runs_as_runs_of_no_study(blank_url: str) -> None:
     try:
         _to(engine, "0002")
         ids = _old_runs(engine, [{"physics": "paper"}, {"physics": "fast"}])
-        assert db.migrate(engine) == "0003"
+        _to(engine, "0003")
         with db.session_factory(engine)() as session:
             runs = [db.get_run(session, run_id) for run_id in ids]
         assert [(r.study_id, r.condition) for r in runs if r is not None] == [(None, None)] * 2
@@ -36,6 +36,6 @@ def test_upgrade_keeps_old_runs_as_runs_of_no_study(blank_url: str) -> None:
         assert "studies" not in inspect(engine).get_table_names()
         with engine.connect() as conn:
             assert conn.exec_driver_sql("SELECT count(*) FROM runs").scalar_one() == 2
-        assert db.migrate(engine) == "0003"  # and up again
+        _to(engine, "0003")  # and up again
     finally:
         engine.dispose()

@@ -24,6 +24,9 @@ TABLES = {
     "generation_stats",
     "samples",
     "studies",
+    "jobs",
+    "job_tasks",
+    "job_samples",
     "alembic_version",
 }
 
