@@ -7,6 +7,7 @@ drops its answers; ``If-None-Match`` gets a 304; reads needing the token still n
 
 from __future__ import annotations
 
+import asyncio
 from collections.abc import Iterator
 
 import pytest
@@ -109,3 +110,25 @@ def launch_with(client: TestClient, headers: dict[str, str]) -> int:
     assert response.status_code == 201, response.text
     run_id: int = response.json()["id"]
     return run_id
+
+
+def test_identical_reads_share_a_computation_that_started_after_them() -> None:
+    flight: cache._SingleFlight[str, int] = cache._SingleFlight()
+    started: list[int] = []
+    release = asyncio.Event()
+
+    async def compute() -> int:
+        started.append(len(started))
+        await release.wait()
+        return len(started)
+
+    async def main() -> list[int]:
+        first = [asyncio.ensure_future(flight.get("k", compute)) for _ in range(3)]
+        await asyncio.sleep(0)  # the computation starts: the three share it
+        later = [asyncio.ensure_future(flight.get("k", compute)) for _ in range(2)]
+        await asyncio.sleep(0)
+        release.set()  # the two that came during it wait for the next one
+        return list(await asyncio.gather(*first, *later))
+
+    assert asyncio.run(main()) == [1, 1, 1, 2, 2]
+    assert started == [0, 1]
