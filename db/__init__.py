@@ -73,6 +73,7 @@ from robofarm.db.jobs import (
     record_job_results,
     release_job_lease,
     renew_job_lease,
+    seconds_per_evaluation,
     set_job_status,
 )
 from robofarm.db.migration import current_revision, head_revision, migrate
@@ -233,6 +234,7 @@ __all__ = [
     "robot_samples",
     "robots_of_generation",
     "run_progress",
+    "seconds_per_evaluation",
     "session_factory",
     "set_diversity",
     "set_job_status",

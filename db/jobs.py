@@ -31,7 +31,7 @@ from robofarm.db._checks import (
 from robofarm.db._sql import AnyRow, _rowcount, _utc
 from robofarm.db.errors import NotFoundError
 from robofarm.db.job_rows import JobProgress, JobRow, JobTaskRow, NewJobTask
-from robofarm.db.models import JOB_KINDS, TERMINAL_RUN_STATUSES, Job, JobSample, JobTask
+from robofarm.db.models import JOB_KINDS, TERMINAL_RUN_STATUSES, Job, JobSample, JobTask, Robot
 from robofarm.db.robots import _result_values, _sample_rows
 from robofarm.db.rows import RobotResult, SampleRow
 from robofarm.db.types import utcnow
@@ -50,6 +50,7 @@ __all__ = [
     "record_job_results",
     "release_job_lease",
     "renew_job_lease",
+    "seconds_per_evaluation",
     "set_job_status",
 ]
 
@@ -363,3 +364,21 @@ def record_job_results(
     if rows:
         session.execute(insert(JobSample), rows)
     return taken
+
+
+def seconds_per_evaluation(session: Session, run_ids: Sequence[int]) -> float | None:
+    """The runs' own measured wall seconds per evaluation (every finished robot's
+    ``wall_seconds`` over its ``evaluations``): what a job of their robots will cost per
+    evaluation under their physics. None when nothing was measured."""
+    if not run_ids:
+        return None
+    stmt = select(func.sum(Robot.wall_seconds), func.sum(Robot.evaluations)).where(
+        Robot.run_id.in_(list(run_ids)),
+        Robot.status == "done",
+        Robot.wall_seconds.is_not(None),
+        Robot.evaluations > 0,
+    )
+    seconds, evaluations = session.execute(stmt).one()
+    if not seconds or not evaluations:
+        return None
+    return float(seconds) / float(evaluations)

@@ -827,6 +827,10 @@ def build_parser() -> argparse.ArgumentParser:
         study_id=_positive_int,
     )
 
+    from robofarm.posthoc_cli import add_posthoc_parser
+
+    add_posthoc_parser(sub, add_db=_add_db, add_farm=_add_farm, positive=_positive_int, seed=_seed)
+
     report = sub.add_parser(
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"
     )
