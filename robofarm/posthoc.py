@@ -32,6 +32,7 @@ __all__ = [
     "PosthocRequest",
     "create_posthoc",
     "plan_posthoc",
+    "write_posthoc",
 ]
 
 MAX_SAMPLES: Final = 100_000
@@ -224,20 +225,24 @@ def plan_posthoc(session: Session, request: PosthocRequest) -> PosthocPlan:
     )
 
 
+def write_posthoc(session: Session, plan: PosthocPlan) -> int:
+    """Insert the planned job and every task in the caller's transaction; its id."""
+    single = plan.study is None and len(plan.run_ids) == 1
+    return db.create_job(
+        session,
+        kind="posthoc",
+        config=plan.config,
+        seed=plan.seed,
+        tasks=plan.tasks,
+        name=plan.name,
+        source_run_id=plan.run_ids[0] if single else None,
+        source_study_id=plan.study,
+    )
+
+
 def create_posthoc(sessions: db.SessionFactory, plan: PosthocPlan) -> int:
     """Write the planned job and every task in one transaction; its id."""
     with sessions() as session:
-        job_id = db.create_job(
-            session,
-            kind="posthoc",
-            config=plan.config,
-            seed=plan.seed,
-            tasks=plan.tasks,
-            name=plan.name,
-            source_run_id=plan.run_ids[0]
-            if plan.study is None and len(plan.run_ids) == 1
-            else None,
-            source_study_id=plan.study,
-        )
+        job_id = write_posthoc(session, plan)
         session.commit()
     return job_id

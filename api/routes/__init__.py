@@ -3,7 +3,7 @@
 from fastapi import APIRouter, Depends
 
 from robofarm.api.auth import UNAUTHORIZED, authorize
-from robofarm.api.routes import health, media, page, robots, runs, studies
+from robofarm.api.routes import health, jobs, media, page, robots, runs, studies
 
 api_router = APIRouter()
 api_router.include_router(health.router)
@@ -13,6 +13,7 @@ open so the dashboard can load and ask for it, and a health check needs no secre
 api_router.include_router(runs.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(robots.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(studies.router, dependencies=_guard, responses=UNAUTHORIZED)
+api_router.include_router(jobs.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(media.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(page.router)
 

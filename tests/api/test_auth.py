@@ -53,10 +53,26 @@ def _queued_study(client: TestClient) -> int:
     return study_id
 
 
+def _finished_run(client: TestClient) -> int:
+    from tests.coordinator.job_helpers import finished_run
+
+    return finished_run(client.app.state.sessions)  # type: ignore[attr-defined]
+
+
+def _queued_job(client: TestClient) -> int:
+    body = {"runs": [_finished_run(client)], "samples": 2}
+    response = client.post("/jobs", json=body, headers=GOOD)
+    assert response.status_code == 201, response.text
+    job_id: int = response.json()["id"]
+    return job_id
+
+
 MUTATIONS: dict[tuple[str, str], Callable[[TestClient], tuple[str, dict[str, Any] | None, int]]] = {
     ("POST", "/runs"): lambda c: ("/runs", RUN, 201),
     ("POST", "/runs/{run_id}/cancel"): lambda c: (f"/runs/{_queued_run(c)}/cancel", None, 200),
     ("POST", "/studies"): lambda c: ("/studies", {"design": _design()}, 201),
+    ("POST", "/jobs"): lambda c: ("/jobs", {"runs": [_finished_run(c)], "samples": 2}, 201),
+    ("POST", "/jobs/{job_id}/cancel"): lambda c: (f"/jobs/{_queued_job(c)}/cancel", None, 200),
     ("POST", "/studies/{study_id}/cancel"): lambda c: (
         f"/studies/{_queued_study(c)}/cancel",
         None,
