@@ -16,10 +16,11 @@ ENV PYTHONUNBUFFERED=1 \
 
 # A C compiler for the native height-field collision filter: without it simulations give
 # the same results about 1.5x slower (worker/collision.py). EGL and Mesa's software driver
-# for `robofarm render` and the API's image.png and video.mp4 (worker/render.py).
+# for `robofarm render` and the API's image.png and video.mp4 (worker/render.py), and
+# OSMesa, the fallback with MUJOCO_GL=osmesa where EGL cannot start.
 RUN apt-get update \
     && apt-get install -y --no-install-recommends gcc libc6-dev \
-       libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri \
+       libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/robofarm

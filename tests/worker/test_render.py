@@ -178,3 +178,44 @@ def _loads(name: str) -> bool:
     except OSError:
         return False
     return True
+
+
+@pytest.mark.parametrize("backend", ["egl", "osmesa"])
+def test_each_headless_backend_draws_the_robot(tmp_path: Path, backend: str) -> None:
+    """EGL is the default headless backend, OSMesa the fallback where EGL cannot load:
+    each, in a process of its own (MuJoCo reads ``MUJOCO_GL`` once), draws the robot."""
+    library = {"egl": "libEGL.so.1", "osmesa": "libOSMesa.so.8"}[backend]
+    if not _loads(library):
+        pytest.skip(f"{library} is not installed (tests/run installs it)")
+    code = (
+        "import sys\n"
+        "from robofarm.robot import Brick, Core, Genome, Hinge, develop\n"
+        "from robofarm.worker.presets import FAST\n"
+        "from robofarm.worker.render import View, render_still\n"
+        "from robofarm.worker.simulation import simulator_for\n"
+        "genome = Genome(core=Core(front=Hinge(front=Brick()), back=Hinge(front=Brick())))\n"
+        "sim = simulator_for(develop(genome), FAST.with_duration(1.0))\n"
+        "view = View(width=160, height=120)\n"
+        "render_still(sim, out=sys.argv[1] + '/robot.png', view=view)\n"
+        "model = sim.robot.model\n"
+        "model.geom_rgba[model.geom_bodyid != 0, 3] = 0.0\n"
+        "render_still(sim, out=sys.argv[1] + '/empty.png', view=view)\n"
+        "import mujoco.gl_context as gl\n"
+        "print(gl.GLContext.__module__)\n"
+    )
+    env = {"PATH": "/usr/bin:/bin", "MUJOCO_GL": backend}
+    out = subprocess.run(
+        [sys.executable, "-c", code, str(tmp_path)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split() == [f"mujoco.{backend}"]  # that backend, no other, drew it
+    picture = iio.imread(tmp_path / "robot.png")
+    empty = iio.imread(tmp_path / "empty.png")
+    differs = np.any(np.abs(picture.astype(int) - empty.astype(int)) > 30, axis=2)
+    assert differs.sum() > 300
+    core_yellow = (picture[..., 0] > 150) & (picture[..., 1] > 120) & (picture[..., 2] < 90)
+    assert core_yellow.sum() > 10
