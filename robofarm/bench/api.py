@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import importlib.util
 import json
 import math
 import os
@@ -404,6 +405,7 @@ def bench_api(
         max_requests=2_000 if quick else 50_000,
         warmup_seconds=0.5 if quick else 2.0,
     )
+    load_before = [round(x, 2) for x in os.getloadavg()]
     with tempfile.TemporaryDirectory(prefix="robofarm-bench-api-") as tmp:
         directory = Path(tmp)
         built = time.perf_counter()
@@ -446,7 +448,13 @@ def bench_api(
         "quick": quick,
         "clients": clients,
         "robots": robots,
-        "cpus": os.cpu_count(),
+        "host": {
+            "cpus": os.cpu_count(),
+            "load_average_before": load_before,
+            "load_average_after": [round(x, 2) for x in os.getloadavg()],
+            "uvicorn_http": "httptools" if importlib.util.find_spec("httptools") else "h11",
+            "uvicorn_loop": "uvloop" if importlib.util.find_spec("uvloop") else "asyncio",
+        },
         "build_seconds": round(build_seconds, 1),
         **phases,
         "in_process_over_finished": round(rate("driven_in_process") / rate("finished"), 3),

@@ -15,6 +15,8 @@ PHASES = ("finished", "driven_elsewhere", "driven_in_process")
 def test_the_quick_bench_reports_every_phase_and_no_request_failed() -> None:
     report = bench_api(quick=True, clients=4, seconds=1.0)
     assert report["quick"] is True and report["clients"] == 4 and report["robots"] == 24
+    host = report["host"]
+    assert isinstance(host, dict) and host["cpus"] and len(host["load_average_before"]) == 3
     for name in PHASES:
         phase = report[name]
         assert isinstance(phase, dict), name
