@@ -11,7 +11,7 @@ written without it and ``WrittenReport.robots_note`` says why.
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Final
@@ -22,6 +22,14 @@ from robofarm.analysis.conditions import Condition, group_conditions
 from robofarm.analysis.figures import FIGURES, render
 from robofarm.analysis.load import Dataset, load_dataset
 from robofarm.analysis.plots import PLOT_FILES, BandKind, plot_files
+from robofarm.analysis.posthoc import (
+    POSTHOC_CSV,
+    PosthocRun,
+    load_posthoc,
+    posthoc_csv,
+    posthoc_table,
+    table1_markdown,
+)
 from robofarm.analysis.stats import evaluation_grid
 from robofarm.analysis.summary import summary_markdown
 from robofarm.analysis.table import generations_csv
@@ -45,6 +53,8 @@ REPORT_FILES: Final = (
     *(figure.filename for figure in FIGURES),
     *PLOT_FILES,
 )
+"""The files of every report; ``posthoc.csv`` (``analysis.posthoc``) and ``robots.png``
+come on top where there is something to put in them."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -63,17 +73,29 @@ class WrittenReport:
 
 
 def build_report(
-    dataset: Dataset, *, by: Sequence[str] | None = None, band: BandKind = "std"
+    dataset: Dataset,
+    *,
+    by: Sequence[str] | None = None,
+    band: BandKind = "std",
+    posthoc: Mapping[int, PosthocRun] | None = None,
 ) -> tuple[tuple[Condition, ...], dict[str, str | bytes]]:
     """The conditions and every file's text, by file name: a pure function of the
     dataset, so the same database gives byte-identical files. Runs are grouped by ``by``
-    (``--by``), else by their studies' factors, else by the keys that vary between them."""
+    (``--by``), else by their studies' factors, else by the keys that vary between them.
+    Where runs have finished post-hoc jobs (``posthoc``), the summary ends with the
+    paper's Table 1 and ``posthoc.csv`` holds its runs."""
     conditions = group_conditions(dataset.runs, by=by if by is not None else dataset.factors)
     grid = evaluation_grid(dataset.runs)
+    table = posthoc_table(conditions, posthoc or {})
+    summary = summary_markdown(dataset, conditions)
+    if table:
+        summary = summary.rstrip("\n") + "\n\n" + table1_markdown(table).rstrip("\n") + "\n"
     files: dict[str, str | bytes] = {
-        SUMMARY_FILE: summary_markdown(dataset, conditions),
+        SUMMARY_FILE: summary,
         CSV_FILE: generations_csv(conditions),
     }
+    if table:
+        files[POSTHOC_CSV] = posthoc_csv(table)
     for figure in FIGURES:
         files[figure.filename] = render(conditions, figure, grid=grid)
     files.update(plot_files(conditions, band=band))  # the paper's four panels, matplotlib
@@ -124,7 +146,9 @@ def write_report(
     target = Path(out)
     _check_out(target, force=force)
     dataset = load_dataset(url, run_ids=run_ids, study_id=study_id)
-    conditions, files = build_report(dataset, by=by, band=band)
+    conditions, files = build_report(
+        dataset, by=by, band=band, posthoc=_posthoc(url, [run.id for run in dataset.runs])
+    )
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
     try:
@@ -138,6 +162,8 @@ def write_report(
         written.append(path)
     from robofarm.analysis.robots import ROBOTS_FILE
 
+    if POSTHOC_CSV not in files:
+        (target / POSTHOC_CSV).unlink(missing_ok=True)  # ours, from an earlier report
     robots_path = target / ROBOTS_FILE
     if figure is not None:
         _write(robots_path, figure)
@@ -152,6 +178,17 @@ def write_report(
         robots=robots_path if figure is not None else None,
         robots_note=note,
     )
+
+
+def _posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, PosthocRun]:
+    """The runs' post-hoc before and after (``load_dataset`` checked the database)."""
+    from robofarm import db
+
+    engine = db.make_engine(url)
+    try:
+        return load_posthoc(db.session_factory(engine), run_ids)
+    finally:
+        engine.dispose()
 
 
 def _robots(

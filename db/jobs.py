@@ -47,6 +47,7 @@ __all__ = [
     "job_samples",
     "job_tasks",
     "list_jobs",
+    "posthoc_tasks_of_runs",
     "record_job_results",
     "release_job_lease",
     "renew_job_lease",
@@ -382,3 +383,35 @@ def seconds_per_evaluation(session: Session, run_ids: Sequence[int]) -> float | 
     if not seconds or not evaluations:
         return None
     return float(seconds) / float(evaluations)
+
+
+def posthoc_tasks_of_runs(
+    session: Session, run_ids: Sequence[int]
+) -> dict[int, tuple[JobRow, list[JobTaskRow]]]:
+    """For each run, its robots' tasks in the latest (highest id) finished ``posthoc``
+    job that holds any: what a report's before-and-after table reads. A run without one
+    is absent."""
+    if not run_ids:
+        return {}
+    latest = (
+        select(JobTask.source_run_id, func.max(Job.id))
+        .join(Job, Job.id == JobTask.job_id)
+        .where(
+            Job.kind == "posthoc",
+            Job.status == "finished",
+            JobTask.source_run_id.in_(list(run_ids)),
+        )
+        .group_by(JobTask.source_run_id)
+    )
+    found: dict[int, tuple[JobRow, list[JobTaskRow]]] = {}
+    for run_id, job_id in session.execute(latest).all():
+        job = get_job(session, int(job_id))
+        if run_id is None or job is None:
+            continue
+        stmt = (
+            select(*_TASK_COLUMNS)
+            .where(JobTask.job_id == job.id, JobTask.source_run_id == run_id)
+            .order_by(JobTask.idx)
+        )
+        found[int(run_id)] = (job, [_task_row(row) for row in session.execute(stmt)])
+    return found
