@@ -221,12 +221,27 @@ class RayDispatcher:
                 yield result
 
     def cancel(self) -> None:
+        """Cancel the tasks in flight, freeing their CPUs for other runs.
+
+        Not ``force=True``: force kills the task's worker process, and when a task
+        completes just as that happens Ray's core worker aborts the whole driver
+        (``task_manager.cc``: "Check failed: it != submissible_tasks_.end() Tried to
+        retry task that was not pending", ray-project/ray#54798): the dead worker makes
+        it retry a task the cancel has already ended. A plain cancel interrupts the task
+        in its worker (``KeyboardInterrupt`` at its next Python step, the simulation
+        loop's), which dies with nothing to retry.
+        """
         for ref in list(self._pending):
-            self._ray.cancel(ref, force=True)
+            self._ray.cancel(ref, force=False)
         self.slots.give(len(self._pending))
         self._pending.clear()
 
     def close(self) -> None:
-        self.cancel()
         if self._owns_cluster:
+            # Shutting the cluster down stops every task; cancelling them first would
+            # only race their completion.
+            self.slots.give(len(self._pending))
+            self._pending.clear()
             self._ray.shutdown()
+        else:
+            self.cancel()

@@ -136,11 +136,6 @@ def test_sigterm_stops_a_coordinator_naming_the_run_it_drove(
 
 @pytest.mark.ray
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="flaky: 1 CI run in 3, Ray's core worker aborts (task_manager.cc 'Check failed: "
-    "it != submissible_task') when a task completes while the stop cancels it; open",
-)
 def test_sigterm_stops_a_run_on_ray_without_ray_s_crash_report(
     tmp_path: Path, reference: dict[str, Any]
 ) -> None:
