@@ -242,6 +242,34 @@ async function refreshStudies() {
 
 $("study-band").addEventListener("change", () => refreshStudies().catch(showError));
 
+// ---- jobs: batches of learning tasks beside the runs (robofarm posthoc) ----------------
+
+function jobRow(job) {
+  const fill = el("div");
+  fill.style.width = `${(job.fraction_done * 100).toFixed(1)}%`;
+  const source = job.source_study_id !== null ? `study ${job.source_study_id}`
+    : `runs ${(job.config.runs ?? []).join(", ")}`;
+  return el("tr", { "data-testid": "job-row", "data-job-id": job.id, "data-status": job.status },
+    el("td", { class: "num" }, String(job.id)),
+    el("td", {}, job.kind),
+    el("td", { "data-col": "source" }, source),
+    el("td", { "data-col": "status" },
+      el("span", { class: `status status-${job.status}` }, job.status)),
+    el("td", { class: "num", "data-col": "robots" }, `${job.tasks_done + job.tasks_failed} / ${job.tasks}`),
+    el("td", { class: "num", "data-col": "evaluations" }, `${job.evaluations} / ${job.max_evaluations}`),
+    el("td", { "data-col": "progress", "data-fraction": job.fraction_done },
+      el("span", { class: "bar" }, fill),
+      el("span", { class: "pct" }, `${Math.floor(job.fraction_done * 100)}%`)));
+}
+
+async function refreshJobs() {
+  const jobs = await api("jobs");
+  jobs.sort((a, b) => b.id - a.id);
+  $("jobs-empty").hidden = jobs.length > 0;
+  $("jobs-table").hidden = jobs.length === 0;
+  $("jobs-body").replaceChildren(...jobs.map(jobRow));
+}
+
 // ---- refreshing -----------------------------------------------------------------------
 
 const RUNS_PAGE = 1000; // the most GET /runs answers with
@@ -268,6 +296,7 @@ async function refresh() {
     renderRuns(runs);
     await renderDetail();
     await refreshStudies();
+    await refreshJobs();
     $("banner").hidden = true;
     const every = refreshSeconds();
     $("refresh-status").textContent = `updated ${new Date().toLocaleTimeString()}; ` +

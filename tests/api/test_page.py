@@ -104,7 +104,8 @@ def test_the_page_references_only_its_own_server(page_client: TestClient) -> Non
     assert re.findall(r"\bfetch\(\s*([^,)]+)", script) == ["path"]  # only through api()
     assert "fetch(" in scripts["/static/util.js"]
     for url in re.findall(r"\bapi\(\s*[`\"]([^`\"]*)", script):
-        assert url.startswith(("runs", "studies")), url  # relative: the server that served it
+        # Relative: the server that served it.
+        assert url.startswith(("runs", "studies", "jobs")), url
     for url in re.findall(r"\bhref: *[`\"]([^`\"]*)", script):
         assert url.startswith(("runs/", "data:", "#run=")), url  # links too (a run on this page)
     for name in re.findall(r"^import .* from \"\./([^\"]+)\";$", script, flags=re.M):
@@ -919,3 +920,30 @@ def _revoked(page: Page, src: str | None, tag: str = "img") -> bool:
         [src, tag],
     )
     return result
+
+
+@pytest.mark.browser
+def test_the_jobs_list_shows_each_jobs_progress(live: Live, watched: Watched) -> None:
+    from playwright.sync_api import expect
+
+    from robofarm.coordinator.dispatch import LocalDispatcher
+    from robofarm.coordinator.jobs import JobCoordinator
+
+    made = [live.post("/jobs", {"runs": [live.run_id], "samples": 2}) for _ in range(2)]
+    assert [m.status_code for m in made] == [201, 201], made[0].text
+    first, second = (m.json()["id"] for m in made)
+    JobCoordinator(sessions=live.sessions, dispatcher=LocalDispatcher()).run(first)
+    page = watched.page
+    page.set_viewport_size({"width": 1024, "height": 900})
+    page.goto(f"{live.base}/?refresh=0")
+    done = page.locator(f'[data-testid="job-row"][data-job-id="{first}"]')
+    expect(done).to_have_attribute("data-status", "finished")
+    expect(done.locator('[data-col="robots"]')).to_have_text("4 / 4")
+    expect(done.locator('[data-col="evaluations"]')).to_have_text("8 / 8")
+    expect(done.locator('[data-col="source"]')).to_have_text(f"runs {live.run_id}")
+    waiting = page.locator(f'[data-testid="job-row"][data-job-id="{second}"]')
+    expect(waiting.locator('[data-col="progress"]')).to_have_attribute("data-fraction", "0")
+    expect(page.get_by_test_id("jobs-table")).to_be_visible()
+    assert page.evaluate("() => document.documentElement.scrollWidth") <= 1024
+    assert live.post(f"/jobs/{second}/cancel").status_code == 200
+    watched.check()
