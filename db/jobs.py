@@ -42,6 +42,7 @@ __all__ = [
     "claimable_jobs",
     "create_job",
     "delete_job",
+    "expire_job_lease",
     "get_job",
     "job_progress",
     "job_samples",
@@ -270,6 +271,19 @@ def release_job_lease(session: Session, job_id: int, owner: str) -> bool:
         update(Job)
         .where(Job.id == job_id, Job.lease_owner == _owner(owner))
         .values(lease_owner=None, lease_expires_at=None, updated_at=utcnow())
+        .execution_options(synchronize_session=False)
+    )
+    return _rowcount(session.execute(stmt)) == 1
+
+
+def expire_job_lease(session: Session, job_id: int, owner: str) -> bool:
+    """Expire ``owner``'s lease on a running job now, if ``owner`` still holds it: the
+    caller found the holder dead (``coordinator.takeover.Holder``), and commits."""
+    moment = utcnow()
+    stmt = (
+        update(Job)
+        .where(Job.id == job_id, Job.lease_owner == _owner(owner), Job.status == "running")
+        .values(lease_expires_at=moment, updated_at=moment)
         .execution_options(synchronize_session=False)
     )
     return _rowcount(session.execute(stmt)) == 1

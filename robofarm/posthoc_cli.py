@@ -16,7 +16,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, TypeVar
 
 if TYPE_CHECKING:
-    from robofarm.db import SessionFactory
+    from robofarm.db import JobRow, SessionFactory
 
 __all__ = ["add_posthoc_parser"]
 
@@ -151,7 +151,30 @@ def cmd_job_resume(args: argparse.Namespace) -> int:
         raise _Error(f"job: no job {args.job}")
     if job.status in db.TERMINAL_RUN_STATUSES:
         raise _Error(f"job {job.id}: is {job.status}, nothing to resume")
+    _take_over_dead(sessions, job)
     return _drive(sessions, job.id, args)
+
+
+def _take_over_dead(sessions: SessionFactory, job: JobRow) -> None:
+    """Expire a live lease whose holder ran on this host and is gone (a SIGKILL), as
+    ``robofarm resume`` does for runs; a live holder keeps it (the claim then says so)."""
+    from datetime import UTC, datetime
+
+    from robofarm import db
+    from robofarm.coordinator.takeover import Holder
+
+    owner = job.lease_owner
+    if owner is None or job.lease_expires_at is None or job.lease_expires_at <= datetime.now(UTC):
+        return
+    holder = Holder.parse(owner)
+    if holder is None or not holder.is_dead_here():
+        return
+    with sessions() as session:
+        db.expire_job_lease(session, job.id, owner)
+        session.commit()
+    sys.stderr.write(
+        f"job {job.id}: its coordinator (pid {holder.pid} on this host) is gone: taking over\n"
+    )
 
 
 def cmd_job_cancel(args: argparse.Namespace) -> int:

@@ -97,7 +97,7 @@ def test_sigkill_then_resume_gives_the_same_database(sqlite_url: str) -> None:
     assert run_cli("job", "resume", str(reference), *common[4:]).returncode == 0
 
     proc = subprocess.Popen(
-        [*robofarm_command(), "posthoc", run_id, *common, "--lease-ttl", "1"],
+        [*robofarm_command(), "posthoc", run_id, *common],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -112,7 +112,8 @@ def test_sigkill_then_resume_gives_the_same_database(sqlite_url: str) -> None:
     with sessions() as session:
         job = db.get_job(session, job_id)
     assert job is not None and job.status == "running" and job.lease_owner is not None
-    time.sleep(1.2)  # the dead coordinator's lease expires
-    out = run_cli("job", "resume", str(job_id), *common[4:], "--lease-ttl", "1")
+    # Its 60-s lease is still live, but its holder is a dead process of this host.
+    out = run_cli("job", "resume", str(job_id), *common[4:])
     assert out.returncode == 0, out.stderr
+    assert "is gone: taking over" in out.stderr
     assert dump_job(sessions, job_id) == dump_job(sessions, reference)
