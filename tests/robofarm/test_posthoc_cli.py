@@ -87,11 +87,11 @@ def _done(url: str, job_id: int) -> int:
 
 
 @pytest.mark.slow
-def test_sigkill_then_resume_gives_the_same_database(sqlite_url: str) -> None:
-    sessions = sessions_at(sqlite_url)
+def test_sigkill_then_resume_gives_the_same_database(database_url: str) -> None:
+    sessions = sessions_at(database_url)
     run_id = str(finished_run(sessions))
-    common = ["--samples", "4", "--seed", "9", "--local", "--json", "--db", sqlite_url]
-    made = run_cli("posthoc", run_id, "--queue-only", *common[:4], "--db", sqlite_url)
+    common = ["--samples", "4", "--seed", "9", "--local", "--json", "--db", database_url]
+    made = run_cli("posthoc", run_id, "--queue-only", *common[:4], "--db", database_url)
     assert made.returncode == 0, made.stderr
     reference = int(made.stdout)
     assert run_cli("job", "resume", str(reference), *common[4:]).returncode == 0
@@ -103,12 +103,12 @@ def test_sigkill_then_resume_gives_the_same_database(sqlite_url: str) -> None:
     )
     job_id = reference + 1
     deadline = time.monotonic() + 120
-    while _done(sqlite_url, job_id) < 1 and proc.poll() is None:
+    while _done(database_url, job_id) < 1 and proc.poll() is None:
         assert time.monotonic() < deadline, "no task finished"
         time.sleep(0.02)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert _done(sqlite_url, job_id) < 4, "the job ended before it was killed"
+    assert _done(database_url, job_id) < 4, "the job ended before it was killed"
     with sessions() as session:
         job = db.get_job(session, job_id)
     assert job is not None and job.status == "running" and job.lease_owner is not None
