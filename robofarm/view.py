@@ -4,15 +4,19 @@ An MJCF file opened in the viewer lies still, since the controller is not part o
 model. Here the evaluating simulator itself drives the viewer, through a frame hook at
 60 frames per simulated second paced to the wall clock, so what moves on screen is the
 trial ``robofarm evaluate`` scores; at its end the trial starts again, until the window
-is closed.
+is closed or Ctrl-C (SIGINT) ends it the same way: the trials shown are reported, with no
+traceback from inside GLFW.
 """
 
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import mujoco
 
@@ -37,6 +41,20 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
+@contextmanager
+def _interrupt_closes(closed: threading.Event) -> Iterator[None]:
+    """SIGINT sets ``closed`` instead of raising ``KeyboardInterrupt`` wherever the main
+    thread is (GLFW's calls included), in the main thread; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, lambda *_: closed.set())
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def view_command(
     genome: robot.Genome, *, params: Sequence[float], preset: PhysicsPreset
 ) -> list[Evaluation]:
@@ -55,12 +73,13 @@ def view_command(
     except (RuntimeError, OSError) as error:
         raise RenderError(f"view: cannot open MuJoCo's viewer: {error}") from None
     finished: list[Evaluation] = []
-    with viewer:
-        while viewer.is_running():
+    closed = threading.Event()
+    with _interrupt_closes(closed), viewer:
+        while viewer.is_running() and not closed.is_set():
             started = time.perf_counter()
 
             def show(_: int, data: mujoco.MjData, started: float = started) -> None:
-                if not viewer.is_running():
+                if closed.is_set() or not viewer.is_running():
                     raise _Closed
                 viewer.sync()
                 ahead = data.time - (time.perf_counter() - started)
