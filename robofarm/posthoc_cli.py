@@ -90,23 +90,42 @@ def _drive(sessions: SessionFactory, job_id: int, args: argparse.Namespace) -> i
     return 0
 
 
+_FLAGS = {
+    "runs": "RUN",
+    "study": "--study",
+    "generation": "--generation",
+    "samples": "--samples",
+    "seed": "--seed",
+    "name": "--name",
+}
+
+
+def _as_flag(message: str) -> str:
+    """``samples: ...`` as the command line spells it: ``--samples: ...``."""
+    field, sep, rest = message.partition(":")
+    return f"{_FLAGS[field]}:{rest}" if sep and field in _FLAGS else message
+
+
 def cmd_posthoc(args: argparse.Namespace) -> int:
     from robofarm.dbname import db_option
     from robofarm.posthoc import YES_ABOVE_CPU_HOURS, PosthocRequest, create_posthoc, plan_posthoc
 
     if (args.run is None) == (args.study is None):
         raise _Error("posthoc: give a RUN or --study S, one of them")
-    request = PosthocRequest(
-        runs=() if args.run is None else (args.run,),
-        study=args.study,
-        generation=args.generation,
-        samples=args.samples,
-        seed=args.seed,
-        name=args.name,
-    )
     sessions = _sessions(args.db, create=False)
-    with sessions() as session:
-        plan = plan_posthoc(session, request)
+    try:
+        request = PosthocRequest(
+            runs=() if args.run is None else (args.run,),
+            study=args.study,
+            generation=args.generation,
+            samples=args.samples,
+            seed=args.seed,
+            name=args.name,
+        )
+        with sessions() as session:
+            plan = plan_posthoc(session, request)
+    except ValueError as error:
+        raise _Error(_as_flag(str(error))) from None
     sys.stderr.write(f"robofarm posthoc: {plan.cost_line()}\n")
     if plan.needs_yes and not args.yes:
         hours = plan.cpu_hours
