@@ -587,11 +587,14 @@ def cmd_report(args: argparse.Namespace) -> int:
         band=args.band,
         force=args.force,
     )
+    figures = sum(1 for p in report.files if p.suffix == ".svg" and p.name != "figure.svg")
     line = (
-        f"wrote {report.out / 'summary.md'}, generations.csv, {len(report.files) - 5} "
+        f"wrote {report.out / 'summary.md'}, generations.csv, {figures} "
         f"SVG figures and the paper's four panels as figure.pdf, .png and .svg: "
         f"{report.runs} runs in {report.conditions} conditions"
     )
+    if any(p.name == "posthoc.csv" for p in report.files):
+        line += "; the paper's Table 1 (post-hoc learning) in summary.md and posthoc.csv"
     if report.in_progress:
         line += f" (still in progress: {format_run_ids(report.in_progress)})"
     if report.robots is not None:

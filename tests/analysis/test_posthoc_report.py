@@ -11,8 +11,11 @@ import shutil
 import statistics
 from pathlib import Path
 
+import pytest
+
 from robofarm import db
 from robofarm.analysis import write_report
+from robofarm.cli import main
 from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 from tests.analysis.conftest import LABELS, sessions_for
 
@@ -51,7 +54,9 @@ def _best_before(sessions: db.SessionFactory, run_id: int) -> float:
         return max(r.fitness or 0.0 for r in db.population(session, run_id, run.generation))
 
 
-def test_table1_matches_hand_computed_values(study_url: str, tmp_path: Path) -> None:
+def test_table1_matches_hand_computed_values(
+    study_url: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     path = tmp_path / "study.sqlite"
     shutil.copyfile(study_url.removeprefix("sqlite:///"), path)
     url = f"sqlite:///{path}"
@@ -82,6 +87,9 @@ def test_table1_matches_hand_computed_values(study_url: str, tmp_path: Path) -> 
     gap = statistics.mean(first_before) - statistics.mean(second_before)
     assert f"| {LABELS[0]} | {LABELS[1]} | {gap:.4g} | -8 |" in summary
     assert "## Post-hoc learning (the paper's Table 1)" in summary
+    assert main(["report", "--db", url, "--out", str(tmp_path / "cli")]) == 0
+    said = capsys.readouterr().out
+    assert ", 6 SVG figures " in said and "Table 1 (post-hoc learning)" in said
 
 
 def test_no_posthoc_job_no_table(study_url: str, tmp_path: Path) -> None:
