@@ -9,8 +9,10 @@ its genome parsed, the learned genome, lineage, learning curve and MJCF.
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import asdict
+from typing import Any
 
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
@@ -84,11 +86,24 @@ def robot_public(row: db.RobotRow) -> RobotPublic:
     wrote, so this is that same document."""
     learned = None
     if row.learned_params is not None:
-        genome = robot.with_parameters(robot.loads(row.genome), list(row.learned_params))
-        learned = robot.to_dict(genome)
+        learned = _learned_genome(row.genome, tuple(row.learned_params))
     return RobotPublic.model_validate(
-        {**asdict(row), "genome": json.loads(row.genome), "learned_genome": learned}
+        {**asdict(row), "genome": _parsed(row.genome), "learned_genome": learned}
     )
+
+
+# A robot's genome documents are pure functions of its stored text (and learned params):
+# parsed once for the many requests that show the same robots (a live run's best five, on
+# every dashboard's every refresh). The dicts are shared between answers: never mutated.
+@functools.lru_cache(maxsize=2048)
+def _parsed(genome: str) -> dict[str, Any]:
+    document: dict[str, Any] = json.loads(genome)
+    return document
+
+
+@functools.lru_cache(maxsize=2048)
+def _learned_genome(genome: str, params: tuple[float, ...]) -> dict[str, Any]:
+    return robot.to_dict(robot.with_parameters(robot.loads(genome), list(params)))
 
 
 def robot_detail(session: Session, row: db.RobotRow) -> RobotDetail:
