@@ -20,7 +20,7 @@ ENV PYTHONUNBUFFERED=1 \
 # OSMesa, the fallback with MUJOCO_GL=osmesa where EGL cannot start.
 RUN apt-get update \
     && apt-get install -y --no-install-recommends gcc libc6-dev \
-       libegl1 libgl1 libgles2 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
+       libegl1 libgl1 libopengl0 libgles2 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/robofarm
