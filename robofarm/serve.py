@@ -10,6 +10,7 @@ on at once. With ``--no-coordinator`` the API only queues runs for coordinators 
 
 from __future__ import annotations
 
+import gc
 import ipaddress
 import os
 import signal
@@ -204,6 +205,11 @@ def _run_server(app: FastAPI, sock: socket.socket, shutdown: threading.Event) ->
         server.should_exit = True
 
     threading.Thread(target=watch, name="serve-shutdown", daemon=True).start()
+    # What start-up made (FastAPI, SQLAlchemy, pydantic, MuJoCo, the learner: a quarter of a
+    # million objects) lives as long as the server. Frozen, the collector's full passes no
+    # longer walk it: under bench api's load each had stalled every request for 0.3-0.4 s.
+    gc.collect()
+    gc.freeze()
     server.run(sockets=[sock])
 
 
