@@ -4,6 +4,7 @@ and resumed ends with the database of a job never interrupted."""
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -117,3 +118,22 @@ def test_sigkill_then_resume_gives_the_same_database(database_url: str) -> None:
     assert out.returncode == 0, out.stderr
     assert "is gone: taking over" in out.stderr
     assert dump_job(sessions, job_id) == dump_job(sessions, reference)
+
+
+def test_job_status_cancel_and_resume_of_an_ended_job(sqlite_url: str) -> None:
+    sessions = sessions_at(sqlite_url)
+    run_id = str(finished_run(sessions))
+    made = run_cli("posthoc", run_id, "--samples", "2", "--queue-only", "--db", sqlite_url)
+    assert made.returncode == 0, made.stderr
+    job_id = made.stdout.strip()
+    status = run_cli("job", "status", job_id, "--json", "--db", sqlite_url)
+    assert status.returncode == 0, status.stderr
+    shown = json.loads(status.stdout)
+    assert (shown["status"], shown["tasks"], shown["max_evaluations"]) == ("queued", 4, 8)
+    assert shown["mean_fitness_after"] is None
+    cancelled = run_cli("job", "cancel", job_id, "--db", sqlite_url)
+    assert cancelled.returncode == 0 and "cancelled" in cancelled.stdout
+    again = run_cli("job", "resume", job_id, "--local", "--db", sqlite_url)
+    assert again.returncode == 2
+    assert again.stderr == f"robofarm: error: job {job_id}: is cancelled, nothing to resume\n"
+    assert run_cli("job", "status", "99", "--db", sqlite_url).returncode == 2
