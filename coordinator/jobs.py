@@ -189,21 +189,22 @@ class JobCoordinator:
         pending = self._tx(lambda s: db.job_tasks(s, job.id, status="pending"))
         progress = self._progress(job.id)
         self._report(job.id, progress)
-        done, evaluations = progress.done + progress.failed, progress.evaluations
+        done, failed, evaluations = progress.done, progress.failed, progress.evaluations
         for result in self.dispatcher.run(task_requests(job, pending), stop=heartbeat.halt):
             pair = [(result.robot_id, _row(result))]
             # Written once whoever holds the job now: idempotent.
             self._tx(partial(db.record_job_results, job_id=job.id, results=pair))
             if heartbeat.halt.is_set():
                 break
-            done += 1
+            failed += result.failed
+            done += not result.failed
             evaluations += result.evaluations
             self._report(
                 job.id,
                 db.JobProgress(
                     tasks=progress.tasks,
                     done=done,
-                    failed=0,
+                    failed=failed,
                     evaluations=evaluations,
                     max_evaluations=progress.max_evaluations,
                 ),

@@ -12,7 +12,7 @@ import pytest
 from robofarm import db
 from robofarm.coordinator.dispatch import LocalDispatcher
 from robofarm.coordinator.errors import RunCancelled
-from robofarm.coordinator.jobs import JobCoordinator
+from robofarm.coordinator.jobs import JobCoordinator, JobStatus
 from robofarm.coordinator.seeds import job_learning_seed
 from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 from robofarm.worker.task import TaskRequest, TaskResult
@@ -85,7 +85,13 @@ def test_a_crashed_job_resumes_to_the_same_result(sessions: db.SessionFactory) -
     with sessions() as session:
         assert db.job_progress(session, [job_id])[job_id].done == 2
     # The crash released the lease on its way out (a SIGKILL does not: tests/robofarm).
-    JobCoordinator(sessions=sessions, dispatcher=LocalDispatcher()).run(job_id)
+    seen: list[JobStatus] = []
+    JobCoordinator(sessions=sessions, dispatcher=LocalDispatcher(), progress=seen.append).run(
+        job_id
+    )
+    # The resumed coordinator's progress counts what was recorded before it, then the rest.
+    assert [(p.tasks_done, p.evaluations) for p in seen] == [(2, 6), (3, 9), (4, 12)]
+    assert {(p.tasks_total, p.max_evaluations) for p in seen} == {(4, 12)}
     assert dump_job(sessions, job_id) == dump_job(sessions, reference)
 
 
