@@ -6,11 +6,12 @@ resumed at once, and ``Stopped`` says so."""
 from __future__ import annotations
 
 import sys
+from typing import TYPE_CHECKING
 
 from robofarm import db
-from robofarm.coordinator.jobs import JobCoordinator, JobStatus
-from robofarm.runs import make_dispatcher
-from robofarm.stopping import stop_on_signals, stopped
+
+if TYPE_CHECKING:
+    from robofarm.coordinator.jobs import JobStatus
 
 __all__ = ["drive_job", "job_summary", "jobs_table"]
 
@@ -80,7 +81,12 @@ def drive_job(
     progress: bool,
     lease_ttl: float = 60.0,
 ) -> dict[str, object]:
-    """Drive ``job_id`` to its end here; its summary."""
+    """Drive ``job_id`` to its end here; its summary. The farm and the learner are
+    imported only now: listing or showing jobs loads neither."""
+    from robofarm.coordinator.jobs import JobCoordinator
+    from robofarm.runs import make_dispatcher
+    from robofarm.stopping import stop_on_signals, stopped
+
     with stop_on_signals():
         bar = _Bar(progress)
         try:

@@ -107,8 +107,11 @@ def test_a_rejected_config_loads_nothing_heavy_and_touches_no_database(workdir: 
         ("recheck", "1"),
         ("report", "--out", "r"),
         ("render", "--run", "1", "--robot", "0"),
+        ("posthoc", "1"),
+        ("job", "list"),
+        ("job", "resume", "1"),
     ],
-    ids=lambda command: command[0],
+    ids=lambda command: "-".join(command[:2]) if command[0] == "job" else command[0],
 )
 def test_a_read_command_never_creates_a_database(workdir: Path, command: tuple[str, ...]) -> None:
     given = probe(workdir, *command, "--db", "sqlite:///tut.sqlite")
