@@ -15,11 +15,12 @@ from typing import Any, Literal, TextIO
 from tqdm import tqdm
 
 from robofarm import db
-from robofarm.concurrency import AUTO_MAX_RUNS, RunsAtOnce, tasks_per_generation
+from robofarm.concurrency import AUTO_MAX_RUNS, RunsAtOnce
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
 from robofarm.stopping import Stopped, received, stop_on_signals, stopped
+from robofarm.work import Work, claimable_work, drive_job
 
 
 class ProgressBar:
@@ -236,7 +237,8 @@ def serve_runs(
     progress: ShownProgress | None = None,
     run_ids: Collection[int] | None = None,
 ) -> int:
-    """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first.
+    """Drive every claimable run (queued, or abandoned by a dead coordinator), oldest first,
+    then every claimable job (``robofarm.work``; none when ``run_ids`` limits it to runs).
 
     Several of these may serve one database: the lease decides who drives which run. With
     ``once`` it returns when nothing is left to claim; otherwise it polls for new runs
@@ -260,10 +262,8 @@ def serve_runs(
         raise ValueError(f"concurrent_runs: must be >= 1 or None (auto), got {concurrent_runs}")
     shown = _RunProgress(progress, log)
 
-    def claimable() -> list[db.RunRow]:
-        with sessions() as session:
-            runs = db.claimable_runs(session)
-        return [r for r in runs if run_ids is None or r.id in run_ids]
+    def claimable() -> list[Work]:
+        return claimable_work(sessions, run_ids)
 
     driving: list[int] = []
     with stop_on_signals():
@@ -291,21 +291,31 @@ def serve_runs(
                 )
             while not halt.is_set():
                 candidates = claimable()
-                for run in candidates:
+                for work in candidates:
                     if halt.is_set():
                         break
-                    log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
-                    driving.append(run.id)
+                    log(work.claiming)
+                    if work.kind == "job":
+                        drive_job(
+                            sessions,
+                            work.id,
+                            dispatcher=farm,
+                            lease_ttl=lease_ttl,
+                            stop=stop,
+                            log=log,
+                        )
+                        continue
+                    driving.append(work.id)
                     finished += _drive_one(
                         sessions,
-                        run.id,
+                        work.id,
                         dispatcher=farm,
                         lease_ttl=lease_ttl,
                         stop=stop,
                         log=log,
                         shown=shown,
                     )
-                    driving.remove(run.id)
+                    driving.remove(work.id)
                 if once and not candidates:
                     return finished
                 if not candidates:
@@ -359,7 +369,7 @@ def _serve_concurrently(
     farm: Dispatcher,
     *,
     runs: RunsAtOnce,
-    claimable: Callable[[], list[db.RunRow]],
+    claimable: Callable[[], list[Work]],
     poll_seconds: float,
     once: bool,
     lease_ttl: float,
@@ -370,8 +380,8 @@ def _serve_concurrently(
     """``serve_runs`` with several runs driven at once, one thread each, as many as
     ``runs`` has room for on the farm's CPUs. Interrupted (a signal), it stops every run,
     waits until each has released its lease, and raises ``Stopped`` naming them."""
-    active: dict[int, Future[bool]] = {}
-    tasks: dict[int, int] = {}
+    active: dict[tuple[str, int], Future[bool]] = {}
+    tasks: dict[tuple[str, int], int] = {}
     finished = 0
     if runs.fixed is None:
         cpus = farm.capacity() if isinstance(farm, RayDispatcher) else 1
@@ -380,12 +390,22 @@ def _serve_concurrently(
             f"200 robots a generation on this farm's {cpus} CPUs (see docs/cluster.md)"
         )
 
-    def drive_one(run_id: int) -> bool:
+    def drive_one(work: Work) -> bool:
         dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
         try:
+            if work.kind == "job":
+                drive_job(
+                    sessions,
+                    work.id,
+                    dispatcher=dispatcher,
+                    lease_ttl=lease_ttl,
+                    stop=halt,
+                    log=log,
+                )
+                return False  # not a run: ``serve_runs`` counts runs
             return _drive_one(
                 sessions,
-                run_id,
+                work.id,
                 dispatcher=dispatcher,
                 lease_ttl=lease_ttl,
                 stop=halt,
@@ -399,23 +419,23 @@ def _serve_concurrently(
     with ThreadPoolExecutor(max_workers=pool_size, thread_name_prefix="run") as pool:
         try:
             while True:
-                for run_id, future in list(active.items()):
+                for key, future in list(active.items()):
                     if future.done():
-                        del active[run_id]
-                        del tasks[run_id]
+                        del active[key]
+                        del tasks[key]
                         if future.exception() is not None:
                             halt.set()  # the other runs stop too, keeping their results
                         finished += int(future.result())  # a database or farm error: raised
-                candidates: list[db.RunRow] = []
+                candidates: list[Work] = []
                 cpus = farm.capacity() if isinstance(farm, RayDispatcher) else 1
                 if not halt.is_set() and runs.room(driving=list(tasks.values()), cpus=cpus):
-                    candidates = [r for r in claimable() if r.id not in active]
-                    for run in candidates:
+                    candidates = [w for w in claimable() if w.key not in active]
+                    for work in candidates:
                         if not runs.room(driving=list(tasks.values()), cpus=cpus):
                             break
-                        log(f"run {run.id}: claiming ({run.status}, generation {run.generation})")
-                        tasks[run.id] = tasks_per_generation(run.config)
-                        active[run.id] = pool.submit(drive_one, run.id)
+                        log(work.claiming)
+                        tasks[work.key] = work.tasks
+                        active[work.key] = pool.submit(drive_one, work)
                 if not active and (halt.is_set() or (once and not candidates)):
                     return finished
                 if not active:
@@ -424,4 +444,4 @@ def _serve_concurrently(
                     wait(list(active.values()), timeout=poll_seconds, return_when=FIRST_COMPLETED)
         except KeyboardInterrupt:
             halt.set()  # every run stops at once, keeping its results; the pool waits for them
-            raise stopped(sorted(active)) from None
+            raise stopped(sorted(i for kind, i in active if kind == "run")) from None
