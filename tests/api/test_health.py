@@ -46,8 +46,12 @@ def test_openapi_documents_every_endpoint(client: TestClient) -> None:
         "/studies/{study_id}",
         "/studies/{study_id}/cancel",
         "/studies/{study_id}/curves",
+        "/jobs",
+        "/jobs/{job_id}",
+        "/jobs/{job_id}/cancel",
     }
     assert set(paths["/runs"]) == {"get", "post"}
+    assert set(paths["/jobs"]) == {"get", "post"}
     mjcf = paths["/runs/{run_id}/robots/{robot_id}/mjcf"]["get"]["responses"]
     assert set(mjcf["200"]["content"]) == {"application/xml"}  # a file, not JSON
     assert set(mjcf) == {"200", "401", "404", "422"}  # 401: a server with a token
