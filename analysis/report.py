@@ -18,6 +18,13 @@ from typing import Final
 
 from sqlalchemy import URL
 
+from robofarm.analysis.budget import (
+    BUDGET_FILES,
+    BudgetStudy,
+    budget_files,
+    budget_markdown,
+    load_budget,
+)
 from robofarm.analysis.conditions import Condition, group_conditions
 from robofarm.analysis.figures import FIGURES, render
 from robofarm.analysis.load import Dataset, load_dataset
@@ -53,8 +60,9 @@ REPORT_FILES: Final = (
     *(figure.filename for figure in FIGURES),
     *PLOT_FILES,
 )
-"""The files of every report; ``posthoc.csv`` (``analysis.posthoc``) and ``robots.png``
-come on top where there is something to put in them."""
+"""The files of every report; ``posthoc.csv`` (``analysis.posthoc``), ``budget.pdf``,
+``.png`` and ``.svg`` (``analysis.budget``) and ``robots.png`` come on top where there is
+something to put in them."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -78,18 +86,23 @@ def build_report(
     by: Sequence[str] | None = None,
     band: BandKind = "std",
     posthoc: Mapping[int, PosthocRun] | None = None,
+    budget: BudgetStudy | None = None,
 ) -> tuple[tuple[Condition, ...], dict[str, str | bytes]]:
     """The conditions and every file's text, by file name: a pure function of the
     dataset, so the same database gives byte-identical files. Runs are grouped by ``by``
     (``--by``), else by their studies' factors, else by the keys that vary between them.
     Where runs have finished post-hoc jobs (``posthoc``), the summary ends with the
-    paper's Table 1 and ``posthoc.csv`` holds its runs."""
+    paper's Table 1 and ``posthoc.csv`` holds its runs; with a finished budget study
+    (``budget``), the summary states its samples to 50 % and 90 % and ``budget.*`` draws
+    its figure."""
     conditions = group_conditions(dataset.runs, by=by if by is not None else dataset.factors)
     grid = evaluation_grid(dataset.runs)
     table = posthoc_table(conditions, posthoc or {})
     summary = summary_markdown(dataset, conditions)
     if table:
         summary = summary.rstrip("\n") + "\n\n" + table1_markdown(table).rstrip("\n") + "\n"
+    if budget is not None:
+        summary = summary.rstrip("\n") + "\n\n" + budget_markdown(budget)
     files: dict[str, str | bytes] = {
         SUMMARY_FILE: summary,
         CSV_FILE: generations_csv(conditions),
@@ -99,6 +112,8 @@ def build_report(
     for figure in FIGURES:
         files[figure.filename] = render(conditions, figure, grid=grid)
     files.update(plot_files(conditions, band=band))  # the paper's four panels, matplotlib
+    if budget is not None:
+        files.update(budget_files(budget))
     return conditions, files
 
 
@@ -147,7 +162,11 @@ def write_report(
     _check_out(target, force=force)
     dataset = load_dataset(url, run_ids=run_ids, study_id=study_id)
     conditions, files = build_report(
-        dataset, by=by, band=band, posthoc=_posthoc(url, [run.id for run in dataset.runs])
+        dataset,
+        by=by,
+        band=band,
+        posthoc=_posthoc(url, [run.id for run in dataset.runs]),
+        budget=_budget(url),
     )
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
@@ -164,6 +183,9 @@ def write_report(
 
     if POSTHOC_CSV not in files:
         (target / POSTHOC_CSV).unlink(missing_ok=True)  # ours, from an earlier report
+    for name in BUDGET_FILES:
+        if name not in files:
+            (target / name).unlink(missing_ok=True)
     robots_path = target / ROBOTS_FILE
     if figure is not None:
         _write(robots_path, figure)
@@ -187,6 +209,18 @@ def _posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, Posthoc
     engine = db.make_engine(url)
     try:
         return load_posthoc(db.session_factory(engine), run_ids)
+    finally:
+        engine.dispose()
+
+
+def _budget(url: str | URL | None) -> BudgetStudy | None:
+    """The database's latest finished budget study (whatever runs the report covers: a
+    study of random robots has none), or None."""
+    from robofarm import db
+
+    engine = db.make_engine(url)
+    try:
+        return load_budget(db.session_factory(engine))
     finally:
         engine.dispose()
 

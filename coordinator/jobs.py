@@ -90,8 +90,10 @@ class _Heartbeat:
 
 
 def task_requests(job: db.JobRow, tasks: list[db.JobTaskRow]) -> list[TaskRequest]:
-    """The farm's requests for ``tasks``: ``robot_id`` carries the task's ``idx`` back."""
+    """The farm's requests for ``tasks``: ``robot_id`` carries the task's ``idx`` back; a
+    budget study's ``patience`` (its config's) stops each task's learning early."""
     config = job.config
+    patience = config.get("patience")
     return [
         TaskRequest(
             robot_id=task.idx,
@@ -102,6 +104,7 @@ def task_requests(job: db.JobRow, tasks: list[db.JobTaskRow]) -> list[TaskReques
             learning_budget=task.budget,
             seed=task.seed,
             x0=task.x0,
+            patience=None if patience is None else int(patience),
         )
         for task in tasks
     ]

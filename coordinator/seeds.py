@@ -18,6 +18,7 @@ class Purpose(IntEnum):
     MUTATION = 2
     LEARNING = 3
     JOB_LEARNING = 4
+    JOB_DRAW = 5
 
 
 def seed_sequence(
@@ -45,3 +46,11 @@ def job_learning_seed(job_seed: int, index: int) -> int:
     )
     words = sequence.generate_state(2)
     return (int(words[0]) >> 1) << 32 | int(words[1])
+
+
+def job_task_generator(job_seed: int, index: int) -> np.random.Generator:
+    """What a job draws for its task ``index`` when it is planned (a budget study's random
+    genome, or its random first sample): apart from the task's learning seed, and from the
+    job's seed and the task's place only, so the same job planned again draws the same."""
+    sequence = np.random.SeedSequence(entropy=job_seed, spawn_key=(int(Purpose.JOB_DRAW), index))
+    return np.random.default_rng(sequence)

@@ -61,9 +61,10 @@ TERMINAL_RUN_STATUSES: Final = ("finished", "failed", "cancelled")
 ROBOT_STATUSES: Final = ("pending", "done", "failed")
 JOB_STATUSES: Final = RUN_STATUSES
 JOB_TASK_STATUSES: Final = ROBOT_STATUSES
-JOB_KINDS: Final = ("posthoc",)
-"""What a job may be; a budget study will add its kind here (checked in code, not by a
-CHECK constraint, so that a new kind needs no migration)."""
+JOB_KINDS: Final = ("posthoc", "budget")
+"""What a job may be: ``posthoc`` (more learning for a population) or ``budget`` (the
+learning-budget study, ``robofarm budget-study``); checked in code, not by a CHECK
+constraint, so that a new kind needs no migration."""
 
 NAMING_CONVENTION: Final = {
     "ix": "ix_%(table_name)s_%(column_0_N_name)s",

@@ -587,7 +587,9 @@ def cmd_report(args: argparse.Namespace) -> int:
         band=args.band,
         force=args.force,
     )
-    figures = sum(1 for p in report.files if p.suffix == ".svg" and p.name != "figure.svg")
+    figures = sum(
+        1 for p in report.files if p.suffix == ".svg" and p.name not in ("figure.svg", "budget.svg")
+    )
     line = (
         f"wrote {report.out / 'summary.md'}, generations.csv, {figures} "
         f"SVG figures and the paper's four panels as figure.pdf, .png and .svg: "
@@ -595,6 +597,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     )
     if any(p.name == "posthoc.csv" for p in report.files):
         line += "; the paper's Table 1 (post-hoc learning) in summary.md and posthoc.csv"
+    if any(p.name == "budget.svg" for p in report.files):
+        line += "; the learning-budget study in summary.md and budget.pdf, .png and .svg"
     if report.in_progress:
         line += f" (still in progress: {format_run_ids(report.in_progress)})"
     if report.robots is not None:
@@ -833,6 +837,16 @@ def build_parser() -> argparse.ArgumentParser:
     from robofarm.posthoc_cli import add_posthoc_parser
 
     add_posthoc_parser(sub, add_db=_add_db, add_farm=_add_farm, positive=_positive_int, seed=_seed)
+    from robofarm.budget_cli import add_budget_parser
+
+    add_budget_parser(
+        sub,
+        add_db=_add_db,
+        add_farm=_add_farm,
+        positive=_positive_int,
+        seed=_seed,
+        positive_float=_positive_float,
+    )
 
     report = sub.add_parser(
         "report", help="compare the runs' conditions: summary.md, generations.csv, SVG figures"

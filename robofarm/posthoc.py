@@ -30,7 +30,9 @@ __all__ = [
     "YES_ABOVE_EVALUATIONS",
     "PosthocPlan",
     "PosthocRequest",
+    "cpu_hours",
     "create_posthoc",
+    "needs_yes",
     "plan_posthoc",
     "write_posthoc",
 ]
@@ -42,6 +44,22 @@ phase over its 24 evolution-only runs is 2.4 M evaluations, hundreds of CPU-hour
 YES_ABOVE_EVALUATIONS: Final = 100_000
 """Where no cost was measured (source robots without timings), this many evaluations."""
 _TERMINAL_FOR_LAST: Final = ("finished", "failed", "cancelled")
+
+
+def cpu_hours(evaluations: int, seconds_per_evaluation: float | None) -> float | None:
+    """What ``evaluations`` cost at a measured rate (None: nothing measured). Every job's
+    cost (post-hoc, budget study) is worked out here, so all refuse alike."""
+    if seconds_per_evaluation is None:
+        return None
+    return evaluations * seconds_per_evaluation / 3600
+
+
+def needs_yes(evaluations: int, hours: float | None) -> bool:
+    """Whether a job of ``evaluations`` costing ``hours`` CPU-hours (None: unknown) is
+    above the threshold a user must confirm with ``--yes``."""
+    if hours is None:
+        return evaluations > YES_ABOVE_EVALUATIONS
+    return hours > YES_ABOVE_CPU_HOURS
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -101,17 +119,12 @@ class PosthocPlan:
 
     @property
     def cpu_hours(self) -> float | None:
-        if self.seconds_per_evaluation is None:
-            return None
-        return self.evaluations * self.seconds_per_evaluation / 3600
+        return cpu_hours(self.evaluations, self.seconds_per_evaluation)
 
     @property
     def needs_yes(self) -> bool:
         """Whether the cost is above the threshold a user must confirm."""
-        hours = self.cpu_hours
-        if hours is None:
-            return self.evaluations > YES_ABOVE_EVALUATIONS
-        return hours > YES_ABOVE_CPU_HOURS
+        return needs_yes(self.evaluations, self.cpu_hours)
 
     def cost_line(self) -> str:
         """One line: the evaluations, and the CPU-hours at the measured rate."""

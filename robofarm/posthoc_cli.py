@@ -107,8 +107,7 @@ def _as_flag(message: str) -> str:
 
 
 def cmd_posthoc(args: argparse.Namespace) -> int:
-    from robofarm.dbname import db_option
-    from robofarm.posthoc import YES_ABOVE_CPU_HOURS, PosthocRequest, create_posthoc, plan_posthoc
+    from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 
     if (args.run is None) == (args.study is None):
         raise _Error("posthoc: give a RUN or --study S, one of them")
@@ -126,23 +125,41 @@ def cmd_posthoc(args: argparse.Namespace) -> int:
             plan = plan_posthoc(session, request)
     except ValueError as error:
         raise _Error(_as_flag(str(error))) from None
-    sys.stderr.write(f"robofarm posthoc: {plan.cost_line()}\n")
-    if plan.needs_yes and not args.yes:
-        hours = plan.cpu_hours
-        cost = f"{plan.evaluations:,} evaluations" if hours is None else f"{hours:,.1f} CPU-hours"
+    confirm_cost("posthoc", plan.cost_line(), plan.evaluations, plan.cpu_hours, yes=args.yes)
+    job_id = create_posthoc(sessions, plan)
+    return queue_or_drive(sessions, job_id, len(plan.tasks), args)
+
+
+def confirm_cost(
+    command: str, line: str, evaluations: int, hours: float | None, *, yes: bool
+) -> None:
+    """Print what the job will cost and refuse one above the threshold without ``--yes``
+    (exit 2), before anything is written: every job command's check (``budget_cli``)."""
+    from robofarm.posthoc import YES_ABOVE_CPU_HOURS, needs_yes
+
+    sys.stderr.write(f"robofarm {command}: {line}\n")
+    if needs_yes(evaluations, hours) and not yes:
+        cost = f"{evaluations:,} evaluations" if hours is None else f"{hours:,.1f} CPU-hours"
         raise _Error(
             f"--yes: this job costs {cost}, above the {YES_ABOVE_CPU_HOURS:g} CPU-hour "
             "threshold; add --yes to make it"
         )
-    job_id = create_posthoc(sessions, plan)
+
+
+def queue_or_drive(
+    sessions: SessionFactory, job_id: int, tasks: int, args: argparse.Namespace
+) -> int:
+    """After the job is written: print its id (``--queue-only``) or drive it here."""
+    from robofarm.dbname import db_option
+
     if args.queue_only:
         sys.stderr.write(
-            f"job {job_id}: {len(plan.tasks)} tasks queued; drive it with "
+            f"job {job_id}: {tasks} tasks queued; drive it with "
             f"`robofarm job resume {job_id}{db_option(args.db)}`\n"
         )
         print(job_id)
         return 0
-    sys.stderr.write(f"job {job_id}: {len(plan.tasks)} tasks\n")
+    sys.stderr.write(f"job {job_id}: {tasks} tasks\n")
     return _drive(sessions, job_id, args)
 
 

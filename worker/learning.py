@@ -174,6 +174,10 @@ class LearningSettings:
     """Gaussian steps tried around the best sample (paper's main.py; 0 skips them)."""
     step_sigma: float = 0.001
     """Standard deviation of those steps (paper's ``NEIGHBOUR_SCALE``)."""
+    patience: int | None = None
+    """Stop early once this many consecutive samples have not improved on the best (the
+    budget study's "until no further improvement"); ``budget`` stays the most samples.
+    None (every run and post-hoc job) always spends the whole budget."""
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
@@ -191,6 +195,8 @@ class LearningSettings:
         set_(self, "n_starts", _require_int("n_starts", self.n_starts, 0))
         set_(self, "n_steps", _require_int("n_steps", self.n_steps, 0))
         set_(self, "step_sigma", _require_positive_float("step_sigma", self.step_sigma))
+        if self.patience is not None:
+            set_(self, "patience", _require_int("patience", self.patience, 1))
 
     def _checked_bounds(self) -> tuple[float, float]:
         bounds = self.length_scale_bounds
@@ -557,7 +563,10 @@ def learn(
     """Tune a robot's controller parameters, starting from its genome's own ``x0``.
 
     ``x0`` is always the first sample, evaluated exactly as given, so learning can never
-    report a fitness below what the genome achieves untrained.  The objective receives a
+    report a fitness below what the genome achieves untrained.  With
+    ``settings.patience`` K it stops after K samples in a row that did not beat the best
+    (so at the latest at ``budget``); the stop depends only on the samples, so the same
+    seed still gives the same samples.  The objective receives a
     fresh float64 array each call (mutating it cannot corrupt the run) and must return a
     finite fitness; a non-finite value is a bug in the simulation wrapper (which maps
     unstable runs to 0), so it raises ``ValueError`` instead of being silently patched.
@@ -581,11 +590,16 @@ def learn(
         samples.append(Sample(params=params, fitness=fitness))
 
     evaluate(start)
+    best_at = 0  # the earliest sample of the highest fitness so far
     while len(samples) < settings.budget:
+        if settings.patience is not None and len(samples) - 1 - best_at >= settings.patience:
+            break
         began = time.perf_counter()
         params = suggest(samples, settings=settings, rng=rng, random_state=random_state)
         optimizer_seconds += time.perf_counter() - began
         evaluate(params)
+        if samples[-1].fitness > samples[best_at].fitness:
+            best_at = len(samples) - 1
 
     best = samples[0]
     for sample in samples[1:]:

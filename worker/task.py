@@ -33,6 +33,9 @@ class TaskRequest:
     """The first sample's controller parameters, in place of the genome's own: a post-hoc
     job continues from a robot's learned ones. None (every run's robots) keeps the
     genome's; the vector must have the genome's length and lie in [0, 1]."""
+    patience: int | None = None
+    """Stop learning after this many samples in a row without a new best (a budget
+    study: ``learning_budget`` is then the most samples). None spends the whole budget."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -85,8 +88,11 @@ def hingeless_result(
     ones, as for any robot. ``params`` is empty for a genome without hinges; a genome
     whose hinges were all left unbuilt keeps its full vector."""
     budget = request.learning_budget
+    if request.patience is not None:  # what learning would stop at: nothing ever improves
+        budget = min(budget, request.patience + 1)
     return replace(
         unsimulated_result(request, wall_seconds=wall_seconds),
+        evaluations=budget,
         learned_params=params,
         samples=((params, 0.0),) * budget,
         sample_zeroed_by=(None,) * budget,
@@ -105,7 +111,7 @@ def run_task(request: TaskRequest) -> TaskResult:
             genome = robot.with_parameters(genome, request.x0)
         preset = get_preset(request.physics).with_duration(request.duration)
         preset = preset.with_terrain(request.terrain)
-        settings = LearningSettings(budget=request.learning_budget)
+        settings = LearningSettings(budget=request.learning_budget, patience=request.patience)
         body = robot.develop(genome)
     except ValueError as error:  # GenomeError is a ValueError
         return failed_result(request, str(error), time.perf_counter() - started)

@@ -1,0 +1,123 @@
+"""``robofarm budget-study``: learning until no further improvement on random and evolved
+robots, to choose the learning budget (issue 13, point 3).
+
+Kept out of ``robofarm.cli`` (which only registers the parser). The study is a job of kind
+``budget`` (``robofarm.budget``): its cost is printed and checked by ``posthoc_cli``'s own
+code before anything is written, it is driven, resumed and cancelled as any job
+(``robofarm job``), and ``robofarm report`` draws its figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Callable
+from typing import TypeVar
+
+__all__ = ["add_budget_parser"]
+
+ParserT = TypeVar("ParserT", bound=argparse.ArgumentParser)
+DEFAULT_RANDOM = 100
+"""Random robots when neither ``--random`` nor ``--from-run`` is given (the paper's)."""
+
+_FLAGS = {
+    "random": "--random",
+    "from_run": "--from-run",
+    "evolved": "--evolved",
+    "max_samples": "--max-samples",
+    "patience": "--patience",
+    "seed": "--seed",
+    "name": "--name",
+    "physics": "--preset",
+    "duration": "--duration",
+    "terrain": "--terrain",
+}
+
+
+def _as_flag(message: str) -> str:
+    """``patience: ...`` as the command line spells it: ``--patience: ...``."""
+    field, sep, rest = message.partition(":")
+    return f"{_FLAGS[field]}:{rest}" if sep and field in _FLAGS else message
+
+
+def cmd_budget_study(args: argparse.Namespace) -> int:
+    from robofarm.budget import BudgetRequest, create_budget, plan_budget
+    from robofarm.posthoc_cli import _Error, _sessions, confirm_cost, queue_or_drive
+
+    random = args.random
+    if random is None:
+        random = 0 if args.from_run is not None else DEFAULT_RANDOM
+    try:
+        request = BudgetRequest(
+            random=random,
+            from_run=args.from_run,
+            evolved=args.evolved,
+            max_samples=args.max_samples,
+            patience=args.patience,
+            seed=args.seed,
+            name=args.name,
+            physics=args.preset,
+            duration=args.duration,
+            terrain=args.terrain,
+        )
+    except ValueError as error:
+        raise _Error(_as_flag(str(error))) from None
+    sessions = _sessions(args.db, create=False)
+    try:
+        with sessions() as session:
+            plan = plan_budget(session, request)
+    except ValueError as error:
+        raise _Error(_as_flag(str(error))) from None
+    confirm_cost("budget-study", plan.cost_line(), plan.evaluations, plan.cpu_hours, yes=args.yes)
+    job_id = create_budget(sessions, plan)
+    return queue_or_drive(sessions, job_id, len(plan.tasks), args)
+
+
+def add_budget_parser(
+    sub: argparse._SubParsersAction[ParserT],
+    *,
+    add_db: Callable[[argparse.ArgumentParser], None],
+    add_farm: Callable[[argparse.ArgumentParser], None],
+    positive: Callable[[str], int],
+    seed: Callable[[str], int],
+    positive_float: Callable[[str], float],
+) -> None:
+    """Register ``robofarm budget-study``; the shared options and types are ``robofarm.cli``'s."""
+    from robofarm.worker.presets import PRESETS
+
+    study = sub.add_parser(
+        "budget-study",
+        help="learn until no improvement on random and evolved robots (choosing the budget)",
+    )
+    study.add_argument(
+        "--random",
+        type=seed,
+        default=None,
+        help=f"random robots (default {DEFAULT_RANDOM}, or 0 with --from-run)",
+    )
+    study.add_argument("--from-run", type=positive, help="take evolved robots from this run")
+    study.add_argument(
+        "--evolved",
+        type=seed,
+        default=0,
+        help="the best this many of the run's last population (each learns twice)",
+    )
+    study.add_argument(
+        "--max-samples", type=positive, default=300, help="most samples per robot (300)"
+    )
+    study.add_argument(
+        "--patience", type=positive, default=50, help="stop after this many without a new best (50)"
+    )
+    study.add_argument(
+        "--preset", choices=sorted(PRESETS), help="physics without --from-run (run default)"
+    )
+    study.add_argument(
+        "--duration", type=positive_float, help="trial seconds without --from-run (run default)"
+    )
+    study.add_argument("--terrain", choices=("rough", "flat"), help="terrain without --from-run")
+    study.add_argument("--seed", type=seed, default=0, help="the job's seed (default 0)")
+    study.add_argument("--name", help="a label for the job")
+    study.add_argument("--yes", action="store_true", help="make a job above the cost threshold")
+    study.add_argument("--queue-only", action="store_true", help="only create the job (queued)")
+    add_db(study)
+    add_farm(study)
+    study.set_defaults(func=cmd_budget_study)
