@@ -135,13 +135,24 @@ def budget_groups(
     return tuple(out)
 
 
-def load_budget(sessions: db.SessionFactory) -> BudgetStudy | None:
-    """The latest (highest id) finished budget study in the database, or None."""
+def load_budget(sessions: db.SessionFactory, job_id: int | None = None) -> BudgetStudy | None:
+    """Budget study ``job_id`` (its tasks done so far, whatever its status), or without
+    it the latest (highest id) finished one; None where there is none. Raises
+    ValueError naming ``job`` for a job that is not a budget study."""
     with sessions() as session:
-        finished = [j for j in db.list_jobs(session, status="finished") if j.kind == "budget"]
-        if not finished:
-            return None
-        job = finished[-1]
+        if job_id is None:
+            jobs = db.list_jobs(session, status="finished")
+            finished = [j for j in jobs if j.kind == "budget"]
+            if not finished:
+                return None
+            job = finished[-1]
+        else:
+            found = db.get_job(session, job_id)
+            if found is None:
+                raise db.NotFoundError(f"job: no job {job_id}")
+            if found.kind != "budget":
+                raise ValueError(f"job: job {job_id} is a {found.kind} job, not a budget study")
+            job = found
         tasks = db.job_tasks(session, job.id, status="done")
         samples = {
             t.idx: [s.fitness for s in db.job_samples(session, job.id, t.idx)] for t in tasks

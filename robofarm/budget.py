@@ -133,8 +133,8 @@ class BudgetPlan:
         )
 
 
-def _physics(session: Session, request: BudgetRequest) -> dict[str, Any]:
-    if request.from_run is None:
+def _physics(session: Session | None, request: BudgetRequest) -> dict[str, Any]:
+    if request.from_run is None or session is None:
         defaults = RunConfig()
         return {
             "physics": request.physics or defaults.physics,
@@ -165,8 +165,12 @@ def _evolved(session: Session, run_id: int, count: int) -> tuple[int, list[db.Ro
     return run.generation, population[:count]
 
 
-def plan_budget(session: Session, request: BudgetRequest) -> BudgetPlan:
-    """The budget study of ``request``, read from the database, nothing written."""
+def plan_budget(session: Session | None, request: BudgetRequest) -> BudgetPlan:
+    """The budget study of ``request``, read from the database, nothing written; a study
+    of random robots only reads nothing (``session`` may be None), so it is planned, and
+    its cost refused, before a database is made for it."""
+    if request.from_run is not None and session is None:
+        raise ValueError("from_run: a study of a run needs the database's session")
     physics = _physics(session, request)
     tasks: list[db.NewJobTask] = []
     groups: list[Group] = []
@@ -191,7 +195,7 @@ def plan_budget(session: Session, request: BudgetRequest) -> BudgetPlan:
         )
         add("random", robot.dumps(drawn), None)
     evolved: list[tuple[db.RobotRow, int]] = []
-    if request.from_run is not None:
+    if request.from_run is not None and session is not None:
         generation, rows = _evolved(session, request.from_run, request.evolved)
         evolved = [(row, generation) for row in rows]
     for group in GROUPS[1:]:
@@ -224,7 +228,7 @@ def plan_budget(session: Session, request: BudgetRequest) -> BudgetPlan:
         tasks=tasks,
         source_run_id=request.from_run,
         seconds_per_evaluation=None
-        if request.from_run is None
+        if request.from_run is None or session is None
         else db.seconds_per_evaluation(session, [request.from_run]),
     )
 

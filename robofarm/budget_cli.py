@@ -4,7 +4,8 @@ robots, to choose the learning budget (issue 13, point 3).
 Kept out of ``robofarm.cli`` (which only registers the parser). The study is a job of kind
 ``budget`` (``robofarm.budget``): its cost is printed and checked by ``posthoc_cli``'s own
 code before anything is written, it is driven, resumed and cancelled as any job
-(``robofarm job``), and ``robofarm report`` draws its figure.
+(``robofarm job``), and ``robofarm report`` (or ``robofarm budget-report`` for one study,
+without runs) draws its figure.
 """
 
 from __future__ import annotations
@@ -61,15 +62,33 @@ def cmd_budget_study(args: argparse.Namespace) -> int:
         )
     except ValueError as error:
         raise _Error(_as_flag(str(error))) from None
-    sessions = _sessions(args.db, create=False)
     try:
-        with sessions() as session:
-            plan = plan_budget(session, request)
+        if request.from_run is None:  # random robots only: the database may be made for it
+            plan = plan_budget(None, request)
+        else:
+            with _sessions(args.db, create=False)() as session:
+                plan = plan_budget(session, request)
     except ValueError as error:
         raise _Error(_as_flag(str(error))) from None
     confirm_cost("budget-study", plan.cost_line(), plan.evaluations, plan.cpu_hours, yes=args.yes)
+    sessions = _sessions(args.db, create=request.from_run is None)
     job_id = create_budget(sessions, plan)
     return queue_or_drive(sessions, job_id, len(plan.tasks), args)
+
+
+def cmd_budget_report(args: argparse.Namespace) -> int:
+    from robofarm.analysis.budget_report import write_budget_report
+    from robofarm.posthoc_cli import _sessions
+
+    sessions = _sessions(args.db, create=False)
+    written = write_budget_report(
+        sessions=sessions, out=args.out, job_id=args.job, force=args.force
+    )
+    print(
+        f"wrote {written.out / 'budget.md'} and budget.pdf, .png and .svg: "
+        f"budget study job {written.job_id}"
+    )
+    return 0
 
 
 def add_budget_parser(
@@ -81,7 +100,8 @@ def add_budget_parser(
     seed: Callable[[str], int],
     positive_float: Callable[[str], float],
 ) -> None:
-    """Register ``robofarm budget-study``; the shared options and types are ``robofarm.cli``'s."""
+    """Register ``robofarm budget-study`` and ``budget-report``; the shared options and
+    types are ``robofarm.cli``'s."""
     from robofarm.worker.presets import PRESETS
 
     study = sub.add_parser(
@@ -121,3 +141,12 @@ def add_budget_parser(
     add_db(study)
     add_farm(study)
     study.set_defaults(func=cmd_budget_study)
+
+    report = sub.add_parser(
+        "budget-report", help="one budget study's figure and samples to 50 %% and 90 %%"
+    )
+    report.add_argument("job", nargs="?", type=positive, help="job id (default: latest finished)")
+    report.add_argument("--out", default="budget-report", help="directory (budget-report)")
+    report.add_argument("--force", action="store_true", help="write over our own files there")
+    add_db(report)
+    report.set_defaults(func=cmd_budget_report)

@@ -114,10 +114,13 @@ def jobs_table(sessions: db.SessionFactory) -> str:
         p = progress.get(job.id)
         tasks = "-" if p is None else f"{p.done + p.failed}/{p.tasks}"
         evaluations = "-" if p is None else f"{p.evaluations:,}/{p.max_evaluations:,}"
+        runs = job.config.get("runs", [])
         source = (
             f"study {job.source_study_id}"
             if job.source_study_id is not None
-            else "runs " + ",".join(str(r) for r in job.config.get("runs", []))
+            else "runs " + ",".join(str(r) for r in runs)
+            if runs
+            else "random robots"
         )
         lines.append(
             f"{job.id:>4}  {job.kind:<8}  {job.status:<9}  {tasks:>11}  {evaluations:>21}  {source}"

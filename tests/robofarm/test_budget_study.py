@@ -144,3 +144,37 @@ def test_bad_flags_are_one_line_naming_them(sqlite_url: str, flags: list[str], n
     out = run_cli("budget-study", *flags, "--queue-only", "--db", sqlite_url)
     assert out.returncode == 2
     assert len(out.stderr.strip().splitlines()) == 1 and named in out.stderr
+
+
+def test_a_random_study_is_driven_and_reported_without_runs(
+    sqlite_url: str, tmp_path: Path
+) -> None:
+    tiny = ["--max-samples", "3", "--patience", "1", "--preset", "fast", "--duration", "1"]
+    made = run_cli("budget-study", "--random", "2", *tiny, "--local", "--db", sqlite_url)
+    assert made.returncode == 0, made.stderr
+    assert "job 1 (budget): finished, 2/2 robots done" in made.stdout
+    listed = run_cli("job", "list", "--db", sqlite_url)
+    assert "random robots" in listed.stdout and "2/2" in listed.stdout
+    out = tmp_path / "study"
+    report = run_cli("budget-report", "--out", str(out), "--db", sqlite_url)
+    assert report.returncode == 0, report.stderr
+    assert "budget study job 1" in report.stdout
+    assert {p.name for p in out.iterdir()} == {
+        "budget.md",
+        "budget.pdf",
+        "budget.png",
+        "budget.svg",
+    }
+    assert "| random | 2 |" in (out / "budget.md").read_text()
+    # Not empty now: refused without --force; a job that is not there is named.
+    again = run_cli("budget-report", "--out", str(out), "--db", sqlite_url)
+    assert again.returncode == 2 and "--out" in again.stderr
+    missing = run_cli("budget-report", "9", "--out", str(tmp_path / "x"), "--db", sqlite_url)
+    assert missing.returncode == 2 and "job: no job 9" in missing.stderr
+
+
+def test_a_refused_random_study_makes_no_database(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'fresh.sqlite'}"
+    out = run_cli("budget-study", "--random", "1001", "--max-samples", "100", "--db", url)
+    assert out.returncode == 2 and "--yes:" in out.stderr
+    assert list(tmp_path.iterdir()) == []
