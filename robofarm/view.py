@@ -68,10 +68,15 @@ def view_command(
 
     sim = simulator_for(robot.develop(genome), preset)
     steps = frame_steps(sim, FPS)
+    before = set(threading.enumerate())
     try:
         viewer = mujoco.viewer.launch_passive(sim.robot.model, sim.data)
     except (RuntimeError, OSError) as error:
         raise RenderError(f"view: cannot open MuJoCo's viewer: {error}") from None
+    # The viewer draws in a daemon thread of its own. Closed from here (Ctrl-C), it tears
+    # its window down in that thread; leaving before it has would let the interpreter's
+    # exit run glfwTerminate under it (an X error, a hang or a segfault), so it is waited for.
+    drawing = [t for t in threading.enumerate() if t not in before]
     finished: list[Evaluation] = []
     closed = threading.Event()
     with _interrupt_closes(closed), viewer:
@@ -90,4 +95,6 @@ def view_command(
                 finished.append(sim.evaluate(params, frames=FrameHook(steps=steps, on_frame=show)))
             except _Closed:
                 break
+    for thread in drawing:
+        thread.join(timeout=10)
     return finished
