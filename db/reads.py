@@ -61,9 +61,7 @@ def robot_samples(session: Session, run_id: int, robot_id: int) -> list[SampleRo
         .order_by(Sample.idx)
     )
     return [
-        SampleRow(
-            idx=idx, params=tuple(float(p) for p in params), fitness=fitness, zeroed_by=rule
-        )
+        SampleRow(idx=idx, params=tuple(float(p) for p in params), fitness=fitness, zeroed_by=rule)
         for idx, params, fitness, rule in session.execute(stmt)
     ]
 
