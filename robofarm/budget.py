@@ -18,6 +18,7 @@ request plans the same job.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Any, Final, Literal
 
@@ -104,6 +105,8 @@ class BudgetPlan:
     tasks: list[db.NewJobTask]
     source_run_id: int | None
     seconds_per_evaluation: float | None
+    timed_here: int = 0
+    """Trials timed in this process for the rate (no source run to measure it from)."""
 
     @property
     def evaluations(self) -> int:
@@ -127,9 +130,15 @@ class BudgetPlan:
         )
         if self.seconds_per_evaluation is None:
             return f"{head}; no measured cost (no source run), CPU-hours unknown"
+        source = (
+            f"{self.timed_here} trial{'s' if self.timed_here != 1 else ''} timed here"
+            if self.timed_here
+            else "the source run's measured"
+        )
         return (
-            f"{head}: at most about {self.cpu_hours:,.2f} CPU-hours at the source run's "
-            f"measured {self.seconds_per_evaluation:.3f} s per evaluation"
+            f"{head}: at most about {self.cpu_hours:,.2f} CPU-hours at {source} "
+            f"{self.seconds_per_evaluation:.3f} s per evaluation (the optimiser's own time, "
+            "which grows with the samples, not included)"
         )
 
 
@@ -163,6 +172,24 @@ def _evolved(session: Session, run_id: int, count: int) -> tuple[int, list[db.Ro
             f"evolved: run {run_id}'s last population holds {len(population)} robots, not {count}"
         )
     return run.generation, population[:count]
+
+
+TIMED_TRIALS: Final = 3
+
+
+def _trial_seconds(genomes: list[str], physics: dict[str, Any]) -> float:
+    """Seconds a trial of these robots takes here under ``physics``: with no source run to
+    read the rate from, a few of the study's own robots are simulated once each, so the
+    cost printed is this machine's, not a guess."""
+    from robofarm.worker.presets import get_preset
+    from robofarm.worker.simulation import evaluate_genome
+
+    preset = get_preset(physics["physics"]).with_duration(physics["duration"])
+    preset = preset.with_terrain(physics["terrain"])
+    started = time.perf_counter()
+    for genome in genomes:
+        evaluate_genome(robot.loads(genome), preset)
+    return (time.perf_counter() - started) / len(genomes)
 
 
 def plan_budget(session: Session | None, request: BudgetRequest) -> BudgetPlan:
@@ -221,15 +248,21 @@ def plan_budget(session: Session | None, request: BudgetRequest) -> BudgetPlan:
         "groups": list(groups),
         "runs": [] if request.from_run is None else [request.from_run],
     }
+    rate: float | None = None
+    timed = 0
+    if request.from_run is not None and session is not None:
+        rate = db.seconds_per_evaluation(session, [request.from_run])
+    elif tasks:
+        sample = [task.genome for task in tasks[:TIMED_TRIALS]]
+        rate, timed = _trial_seconds(sample, physics), len(sample)
     return BudgetPlan(
         config=config,
         seed=request.seed,
         name=request.name,
         tasks=tasks,
         source_run_id=request.from_run,
-        seconds_per_evaluation=None
-        if request.from_run is None or session is None
-        else db.seconds_per_evaluation(session, [request.from_run]),
+        seconds_per_evaluation=rate,
+        timed_here=timed,
     )
 
 

@@ -70,7 +70,12 @@ def test_a_random_study_takes_the_run_defaults_or_its_flags(sqlite_url: str) -> 
         chosen = plan_budget(session, BudgetRequest(random=1, physics="fast", duration=2.0))
     assert (default.config["physics"], default.config["duration"]) == ("paper", 30.0)
     assert (chosen.config["physics"], chosen.config["duration"]) == ("fast", 2.0)
-    assert default.seconds_per_evaluation is None and "CPU-hours unknown" in default.cost_line()
+    # No source run: the rate is timed here, on the study's first robots, one trial each.
+    for plan, physics in ((default, "paper, 30 s"), (chosen, "fast, 2 s")):
+        assert plan.timed_here == 1 and plan.seconds_per_evaluation is not None
+        assert plan.seconds_per_evaluation > 0
+        assert f"under {physics}: at most about" in plan.cost_line()
+        assert "1 trial timed here" in plan.cost_line()
 
 
 def test_a_crashed_budget_job_resumes_to_the_same_result(sqlite_url: str, tmp_path: Path) -> None:
