@@ -55,7 +55,8 @@ def postgres_url() -> Iterator[str]:
     if not postgres_server_up():
         pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
     name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
-    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT")
+    # No pooled connection: the server may restart in between (test_postgres_restart).
+    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)
     with admin.connect() as conn:
         conn.execute(text(f'CREATE DATABASE "{name}"'))
     url = POSTGRES_ADMIN.rsplit("/", 1)[0] + f"/{name}"

@@ -186,13 +186,15 @@ def frames_sqlite_url(tmp_path_factory: pytest.TempPathFactory) -> str:
 def frames_postgres_url() -> Iterator[str]:
     """``build_frames_study`` in a PostgreSQL database of its own, dropped at the end."""
     from sqlalchemy import create_engine, text
+    from sqlalchemy.pool import NullPool
 
     from tests.conftest import POSTGRES_ADMIN, postgres_server_up
 
     if not postgres_server_up():
         pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
     name = f"robofarm_frames_{uuid.uuid4().hex[:10]}"
-    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT")
+    # No pooled connection: the server may restart in between (test_postgres_restart).
+    admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)
     with admin.connect() as connection:
         connection.execute(text(f'CREATE DATABASE "{name}"'))
     url = POSTGRES_ADMIN.rsplit("/", 1)[0] + f"/{name}"

@@ -88,7 +88,7 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
     db.migrate(engine)
     sessions = db.session_factory(engine)
     config = build_config(
-        preset="quick", overrides={**TINY, "duration": 30.0, "learning_budget": 4}
+        preset="quick", overrides={**TINY, "duration": 30.0, "learning_budget": 12}
     )
     with sessions() as session:
         run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=3)
@@ -119,8 +119,10 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
         while ray.available_resources().get("CPU", 0.0) < 2.0:  # the tasks were cancelled
             assert time.monotonic() - cancelled_at < 10, "tasks kept running after cancel"
             time.sleep(0.05)
-        # each robot takes 4 x ~0.8 s; a farm freed well before that was cancelled, not drained
-        assert time.monotonic() - cancelled_at < 3.0
+        # Each robot takes 12 x ~0.8 s on a quiet machine; a farm freed in well under that was
+        # cancelled, not drained. The cancel is not forced (RayDispatcher.cancel): on a loaded
+        # machine the interrupt took up to 3 s to reach a task.
+        assert time.monotonic() - cancelled_at < 6.0
     finally:
         dispatcher.close()
         engine.dispose()
