@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import logging
 import threading
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -25,7 +24,7 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.coordinator.dispatch import Dispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
-from robofarm.coordinator.runner import STOP_POLL_SECONDS, _row, default_owner
+from robofarm.coordinator.runner import Heartbeat, _row, default_owner
 from robofarm.worker.task import TaskRequest
 
 __all__ = ["JobCoordinator", "JobStatus", "task_requests"]
@@ -43,50 +42,6 @@ class JobStatus:
     tasks_total: int
     evaluations: int
     max_evaluations: int
-
-
-class _Heartbeat:
-    """Renews the job's lease every third of its time to live; ``halt`` is set when it is
-    lost (cancelled, taken over) or ``interrupt`` is set, and the dispatcher watches it."""
-
-    def __init__(
-        self,
-        renew: Callable[[], bool],
-        ttl: float,
-        interrupt: threading.Event | None,
-    ) -> None:
-        self._renew, self._ttl, self._interrupt = renew, ttl, interrupt
-        self._stop = threading.Event()
-        self.lost = threading.Event()
-        self.halt = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="job-heartbeat", daemon=True)
-
-    def __enter__(self) -> _Heartbeat:
-        self._thread.start()
-        return self
-
-    def __exit__(self, *_: object) -> None:
-        self._stop.set()
-        self._thread.join()
-
-    def _loop(self) -> None:
-        beat = self._ttl / 3
-        due = time.monotonic() + beat
-        while not self._stop.wait(min(beat, STOP_POLL_SECONDS)):
-            if self._interrupt is not None and self._interrupt.is_set():
-                self.halt.set()
-                return
-            if time.monotonic() < due:
-                continue
-            due = time.monotonic() + beat
-            try:
-                renewed = db.with_retries(self._renew)
-            except db.TransientError:
-                continue
-            if not renewed:
-                self.lost.set()
-                self.halt.set()
-                return
 
 
 def task_requests(job: db.JobRow, tasks: list[db.JobTaskRow]) -> list[TaskRequest]:
@@ -154,7 +109,9 @@ class JobCoordinator:
                 raise LeaseError(f"job {job_id}: is {job.status}, nothing to resume")
             raise LeaseError(f"job {job_id}: driven by {job.lease_owner or 'another coordinator'}")
         try:
-            with _Heartbeat(self._renew(job_id), self.lease_ttl, self.stop) as heartbeat:
+            with Heartbeat(
+                self._renew(job_id), self.lease_ttl, self.stop, name="job-heartbeat"
+            ) as heartbeat:
                 self._drive(job, heartbeat)
             progress = self._progress(job_id)
             if progress.failed == progress.tasks:
@@ -188,7 +145,7 @@ class JobCoordinator:
                 )
             )
 
-    def _drive(self, job: db.JobRow, heartbeat: _Heartbeat) -> None:
+    def _drive(self, job: db.JobRow, heartbeat: Heartbeat) -> None:
         pending = self._tx(lambda s: db.job_tasks(s, job.id, status="pending"))
         progress = self._progress(job.id)
         self._report(job.id, progress)

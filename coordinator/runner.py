@@ -87,8 +87,9 @@ def default_owner() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
 
 
-class _Heartbeat:
-    """Renews the lease in the background, so long evaluations never let it expire.
+class Heartbeat:
+    """Renews a lease in the background (``renew``: one try, True while it is still ours),
+    so long evaluations never let it expire; a run's coordinator and a job's use it alike.
 
     ``halt`` is what the dispatcher watches: set when the lease is ``lost`` (cancelled, or
     taken over) or when the coordinator's owner sets ``interrupt`` (a server shutting down).
@@ -96,20 +97,19 @@ class _Heartbeat:
 
     def __init__(
         self,
-        sessions: sessionmaker[Session],
-        run_id: int,
-        owner: str,
+        renew: Callable[[], bool],
         ttl: float,
         interrupt: threading.Event | None = None,
+        *,
+        name: str = "lease-heartbeat",
     ) -> None:
-        self._sessions, self._run_id, self._owner, self._ttl = sessions, run_id, owner, ttl
-        self._interrupt = interrupt
+        self._renew, self._ttl, self._interrupt = renew, ttl, interrupt
         self._stop = threading.Event()
         self.lost = threading.Event()
         self.halt = threading.Event()
-        self._thread = threading.Thread(target=self._loop, name="lease-heartbeat", daemon=True)
+        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
 
-    def __enter__(self) -> _Heartbeat:
+    def __enter__(self) -> Heartbeat:
         self._thread.start()
         return self
 
@@ -136,12 +136,6 @@ class _Heartbeat:
                 self.lost.set()
                 self.halt.set()
                 return
-
-    def _renew(self) -> bool:
-        with self._sessions() as session:
-            ok = db.renew_lease(session, self._run_id, self._owner, self._ttl)
-            session.commit()
-            return ok
 
 
 class Coordinator:
@@ -208,9 +202,7 @@ class Coordinator:
         except (ValidationError, ValueError) as error:
             self._fail(run_id, f"its config does not read back: {_first_line(error)}")
         try:
-            with _Heartbeat(
-                self.sessions, run_id, self.owner, self.lease_ttl, self.stop
-            ) as heartbeat:
+            with Heartbeat(partial(self._renew, run_id), self.lease_ttl, self.stop) as heartbeat:
                 state = self._drive(run_id, evolution, heartbeat)
                 # Let the background diversity finish first, so that only generations a
                 # failed write left without one are computed again here.
@@ -222,6 +214,12 @@ class Coordinator:
             self._tx(lambda s: db.release_lease(s, run_id, self.owner))
         return state
 
+    def _renew(self, run_id: int) -> bool:
+        with self.sessions() as session:
+            ok = db.renew_lease(session, run_id, self.owner, self.lease_ttl)
+            session.commit()
+            return ok
+
     def _fail(self, run_id: int, reason: str) -> NoReturn:
         """Mark the run failed with ``reason`` (which drops its lease) and raise ``RunFailed``."""
         message = f"run {run_id}: failed: {reason}"
@@ -229,7 +227,7 @@ class Coordinator:
         self._tx(lambda s: db.set_run_status(s, run_id, "failed", error=reason))
         raise RunFailed(message)
 
-    def _drive(self, run_id: int, evolution: Evolution, heartbeat: _Heartbeat) -> EvolutionState:
+    def _drive(self, run_id: int, evolution: Evolution, heartbeat: Heartbeat) -> EvolutionState:
         try:
             state = self._restore(run_id, evolution)
         except robot.GenomeError as error:
@@ -275,7 +273,7 @@ class Coordinator:
         generation: int,
         individuals: Sequence[Individual],
         state: EvolutionState | None,
-        heartbeat: _Heartbeat,
+        heartbeat: Heartbeat,
     ) -> list[Individual]:
         """Write the generation's robots as pending, dispatch those without a result."""
         config = evolution.config
