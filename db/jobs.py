@@ -16,6 +16,7 @@ from typing import Any, Final
 from sqlalchemy import delete, func, insert, or_, select, update
 from sqlalchemy.orm import Session
 
+from robofarm.db import _leases
 from robofarm.db._checks import (
     _float,
     _floats,
@@ -26,7 +27,6 @@ from robofarm.db._checks import (
     _optional_text,
     _owner,
     _run_status,
-    _ttl,
 )
 from robofarm.db._sql import AnyRow, _rowcount, _utc
 from robofarm.db.errors import NotFoundError
@@ -56,7 +56,6 @@ __all__ = [
     "set_job_status",
 ]
 
-_CLAIMABLE: Final = ("queued", "running")
 _JOB_COLUMNS: Final = tuple(getattr(Job, name) for name in JobRow.__slots__)
 _TASK_COLUMNS: Final = tuple(getattr(JobTask, name) for name in JobTaskRow.__slots__)
 
@@ -213,7 +212,7 @@ def claimable_jobs(session: Session, *, now: datetime | None = None) -> list[Job
     stmt = (
         select(*_JOB_COLUMNS)
         .where(
-            Job.status.in_(_CLAIMABLE),
+            Job.status.in_(_leases.CLAIMABLE),
             or_(
                 Job.lease_owner.is_(None),
                 Job.lease_expires_at.is_(None),
@@ -229,26 +228,7 @@ def claim_job(
     session: Session, job_id: int, owner: str, ttl_seconds: float, now: datetime | None = None
 ) -> bool:
     """Take (or re-take) the job's lease, as ``claim_run``; True iff this caller holds it."""
-    who, ttl, moment = _owner(owner), _ttl(ttl_seconds), _now(now)
-    free = or_(
-        Job.lease_owner.is_(None),
-        Job.lease_owner == who,
-        Job.lease_expires_at.is_(None),
-        Job.lease_expires_at <= _utc(moment),
-    )
-    stmt = (
-        update(Job)
-        .where(Job.id == job_id, Job.status.in_(_CLAIMABLE), free)
-        .values(
-            status="running",
-            started_at=func.coalesce(Job.started_at, _utc(moment)),
-            lease_owner=who,
-            lease_expires_at=moment + ttl,
-            updated_at=moment,
-        )
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.claim(session, Job, job_id, owner, ttl_seconds, now)
 
 
 def renew_job_lease(
@@ -256,24 +236,11 @@ def renew_job_lease(
 ) -> bool:
     """Extend ``owner``'s lease; False once the job is not running or not ``owner``'s
     (cancelled, taken over): the coordinator must stop."""
-    who, ttl, moment = _owner(owner), _ttl(ttl_seconds), _now(now)
-    stmt = (
-        update(Job)
-        .where(Job.id == job_id, Job.status == "running", Job.lease_owner == who)
-        .values(lease_expires_at=moment + ttl, updated_at=moment)
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.renew(session, Job, job_id, owner, ttl_seconds, now)
 
 
 def release_job_lease(session: Session, job_id: int, owner: str) -> bool:
-    stmt = (
-        update(Job)
-        .where(Job.id == job_id, Job.lease_owner == _owner(owner))
-        .values(lease_owner=None, lease_expires_at=None, updated_at=utcnow())
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.release(session, Job, job_id, owner)
 
 
 def expire_job_lease(session: Session, job_id: int, owner: str) -> bool:
@@ -310,25 +277,7 @@ def set_job_status(session: Session, job_id: int, status: str, *, error: str | N
 def cancel_job(session: Session, job_id: int) -> str | None:
     """Cancel a job unless it has ended; None, or the terminal status it already had. Its
     coordinator's next ``renew_job_lease`` fails and it cancels its tasks."""
-    moment = utcnow()
-    stmt = (
-        update(Job)
-        .where(Job.id == job_id, Job.status.not_in(TERMINAL_RUN_STATUSES))
-        .values(
-            status="cancelled",
-            updated_at=moment,
-            finished_at=moment,
-            lease_owner=None,
-            lease_expires_at=None,
-        )
-        .execution_options(synchronize_session=False)
-    )
-    if _rowcount(session.execute(stmt)) == 1:
-        return None
-    status = session.execute(select(Job.status).where(Job.id == job_id)).scalar_one_or_none()
-    if status is None:
-        raise NotFoundError(f"job_id: no job {job_id}")
-    return str(status)
+    return _leases.cancel(session, Job, job_id)
 
 
 def delete_job(session: Session, job_id: int) -> bool:

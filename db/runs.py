@@ -10,17 +10,16 @@ from collections.abc import Mapping
 from datetime import datetime
 from typing import Any, Final
 
-from sqlalchemy import ColumnElement, delete, func, insert, or_, select, update
+from sqlalchemy import delete, func, insert, or_, select, update
 from sqlalchemy.orm import Session
 
+from robofarm.db import _leases
 from robofarm.db._checks import (
     _int,
     _json_object,
     _now,
     _optional_text,
-    _owner,
     _run_status,
-    _ttl,
 )
 from robofarm.db._sql import AnyRow, _rowcount, _utc
 from robofarm.db.errors import NotFoundError
@@ -41,7 +40,6 @@ __all__ = [
     "set_run_status",
 ]
 
-_CLAIMABLE: Final = ("queued", "running")
 
 _RUN_COLUMNS: Final = (
     Run.id,
@@ -128,15 +126,6 @@ def count_runs(session: Session, *, status: str | None = None) -> int:
     return int(session.execute(stmt).scalar_one())
 
 
-def _lease_free(owner: str, now: datetime) -> ColumnElement[bool]:
-    return or_(
-        Run.lease_owner.is_(None),
-        Run.lease_owner == owner,
-        Run.lease_expires_at.is_(None),
-        Run.lease_expires_at <= _utc(now),
-    )
-
-
 def claimable_runs(session: Session, *, now: datetime | None = None) -> list[RunRow]:
     """Runs a coordinator could claim now: queued or running with no live lease (a
     coordinator died), oldest first."""
@@ -144,7 +133,7 @@ def claimable_runs(session: Session, *, now: datetime | None = None) -> list[Run
     stmt = (
         select(*_RUN_COLUMNS)
         .where(
-            Run.status.in_(_CLAIMABLE),
+            Run.status.in_(_leases.CLAIMABLE),
             or_(
                 Run.lease_owner.is_(None),
                 Run.lease_expires_at.is_(None),
@@ -171,22 +160,7 @@ def claim_run(
     coordinators racing for a run exactly one wins, on SQLite and PostgreSQL alike.
     Commit promptly: the row stays locked until then.
     """
-    who = _owner(owner)
-    ttl = _ttl(ttl_seconds)
-    moment = _now(now)
-    stmt = (
-        update(Run)
-        .where(Run.id == run_id, Run.status.in_(_CLAIMABLE), _lease_free(who, moment))
-        .values(
-            status="running",
-            started_at=func.coalesce(Run.started_at, _utc(moment)),
-            lease_owner=who,
-            lease_expires_at=moment + ttl,
-            updated_at=moment,
-        )
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.claim(session, Run, run_id, owner, ttl_seconds, now)
 
 
 def renew_lease(
@@ -200,29 +174,13 @@ def renew_lease(
     more (taken over after expiring, released) or the run is no longer ``running`` (e.g.
     cancelled through the API): either way the coordinator must stop. An expired lease
     that nobody took over is renewed."""
-    who = _owner(owner)
-    ttl = _ttl(ttl_seconds)
-    moment = _now(now)
-    stmt = (
-        update(Run)
-        .where(Run.id == run_id, Run.status == "running", Run.lease_owner == who)
-        .values(lease_expires_at=moment + ttl, updated_at=moment)
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.renew(session, Run, run_id, owner, ttl_seconds, now)
 
 
 def release_lease(session: Session, run_id: int, owner: str) -> bool:
     """Give up ``owner``'s lease (the status is left alone, so a still-running run can be
     claimed at once by another coordinator). False if ``owner`` did not hold it."""
-    who = _owner(owner)
-    stmt = (
-        update(Run)
-        .where(Run.id == run_id, Run.lease_owner == who)
-        .values(lease_owner=None, lease_expires_at=None, updated_at=utcnow())
-        .execution_options(synchronize_session=False)
-    )
-    return _rowcount(session.execute(stmt)) == 1
+    return _leases.release(session, Run, run_id, owner)
 
 
 def set_run_status(
@@ -268,25 +226,7 @@ def cancel_run(session: Session, run_id: int, *, now: datetime | None = None) ->
     overwritten, on SQLite as on PostgreSQL. Its coordinator's next ``renew_lease`` fails
     and it cancels its tasks. Raises NotFoundError for no run.
     """
-    moment = _now(now)
-    stmt = (
-        update(Run)
-        .where(Run.id == run_id, Run.status.not_in(TERMINAL_RUN_STATUSES))
-        .values(
-            status="cancelled",
-            updated_at=moment,
-            finished_at=moment,
-            lease_owner=None,
-            lease_expires_at=None,
-        )
-        .execution_options(synchronize_session=False)
-    )
-    if _rowcount(session.execute(stmt)) == 1:
-        return None
-    status = session.execute(select(Run.status).where(Run.id == run_id)).scalar_one_or_none()
-    if status is None:
-        raise NotFoundError(f"run_id: no run {run_id}")
-    return str(status)
+    return _leases.cancel(session, Run, run_id, now)
 
 
 def delete_run(session: Session, run_id: int) -> bool:
