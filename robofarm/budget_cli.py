@@ -34,15 +34,9 @@ _FLAGS = {
 }
 
 
-def _as_flag(message: str) -> str:
-    """``patience: ...`` as the command line spells it: ``--patience: ...``."""
-    field, sep, rest = message.partition(":")
-    return f"{_FLAGS[field]}:{rest}" if sep and field in _FLAGS else message
-
-
 def cmd_budget_study(args: argparse.Namespace) -> int:
     from robofarm.budget import BudgetRequest, create_budget, plan_budget
-    from robofarm.posthoc_cli import _Error, _sessions, confirm_cost, queue_or_drive
+    from robofarm.posthoc_cli import _Error, _sessions, as_flag, confirm_cost, queue_or_drive
 
     random = args.random
     if random is None:
@@ -61,7 +55,7 @@ def cmd_budget_study(args: argparse.Namespace) -> int:
             terrain=args.terrain,
         )
     except ValueError as error:
-        raise _Error(_as_flag(str(error))) from None
+        raise _Error(as_flag(str(error), _FLAGS)) from None
     try:
         if request.from_run is None:  # random robots only: the database may be made for it
             plan = plan_budget(None, request)
@@ -69,7 +63,7 @@ def cmd_budget_study(args: argparse.Namespace) -> int:
             with _sessions(args.db, create=False)() as session:
                 plan = plan_budget(session, request)
     except ValueError as error:
-        raise _Error(_as_flag(str(error))) from None
+        raise _Error(as_flag(str(error), _FLAGS)) from None
     confirm_cost("budget-study", plan.cost_line(), plan.evaluations, plan.cpu_hours, yes=args.yes)
     sessions = _sessions(args.db, create=request.from_run is None)
     job_id = create_budget(sessions, plan)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import TYPE_CHECKING, TypeVar
 
 if TYPE_CHECKING:
@@ -100,10 +100,10 @@ _FLAGS = {
 }
 
 
-def _as_flag(message: str) -> str:
-    """``samples: ...`` as the command line spells it: ``--samples: ...``."""
+def as_flag(message: str, flags: Mapping[str, str]) -> str:
+    """``samples: ...`` as the command line spells it (``flags``): ``--samples: ...``."""
     field, sep, rest = message.partition(":")
-    return f"{_FLAGS[field]}:{rest}" if sep and field in _FLAGS else message
+    return f"{flags[field]}:{rest}" if sep and field in flags else message
 
 
 def cmd_posthoc(args: argparse.Namespace) -> int:
@@ -124,7 +124,7 @@ def cmd_posthoc(args: argparse.Namespace) -> int:
         with sessions() as session:
             plan = plan_posthoc(session, request)
     except ValueError as error:
-        raise _Error(_as_flag(str(error))) from None
+        raise _Error(as_flag(str(error), _FLAGS)) from None
     confirm_cost("posthoc", plan.cost_line(), plan.evaluations, plan.cpu_hours, yes=args.yes)
     job_id = create_posthoc(sessions, plan)
     return queue_or_drive(sessions, job_id, len(plan.tasks), args)
