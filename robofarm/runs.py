@@ -295,27 +295,19 @@ def serve_runs(
                     if halt.is_set():
                         break
                     log(work.claiming)
-                    if work.kind == "job":
-                        drive_job(
-                            sessions,
-                            work.id,
-                            dispatcher=farm,
-                            lease_ttl=lease_ttl,
-                            stop=stop,
-                            log=log,
-                        )
-                        continue
-                    driving.append(work.id)
-                    finished += _drive_one(
+                    if work.kind == "run":
+                        driving.append(work.id)
+                    finished += _drive_work(
                         sessions,
-                        work.id,
+                        work,
                         dispatcher=farm,
                         lease_ttl=lease_ttl,
                         stop=stop,
                         log=log,
                         shown=shown,
                     )
-                    driving.remove(work.id)
+                    if work.kind == "run":
+                        driving.remove(work.id)
                 if once and not candidates:
                     return finished
                 if not candidates:
@@ -364,6 +356,32 @@ def _drive_one(
     return True
 
 
+def _drive_work(
+    sessions: db.SessionFactory,
+    work: Work,
+    *,
+    dispatcher: Dispatcher,
+    lease_ttl: float,
+    stop: threading.Event | None,
+    log: Callable[[str], None],
+    shown: _RunProgress,
+) -> bool:
+    """Drive a claimed run or job to its end; True only for a run that got there
+    (``serve_runs`` counts runs; a job logs its own end)."""
+    if work.kind == "job":
+        drive_job(sessions, work.id, dispatcher=dispatcher, lease_ttl=lease_ttl, stop=stop, log=log)
+        return False
+    return _drive_one(
+        sessions,
+        work.id,
+        dispatcher=dispatcher,
+        lease_ttl=lease_ttl,
+        stop=stop,
+        log=log,
+        shown=shown,
+    )
+
+
 def _serve_concurrently(
     sessions: db.SessionFactory,
     farm: Dispatcher,
@@ -393,19 +411,9 @@ def _serve_concurrently(
     def drive_one(work: Work) -> bool:
         dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
         try:
-            if work.kind == "job":
-                drive_job(
-                    sessions,
-                    work.id,
-                    dispatcher=dispatcher,
-                    lease_ttl=lease_ttl,
-                    stop=halt,
-                    log=log,
-                )
-                return False  # not a run: ``serve_runs`` counts runs
-            return _drive_one(
+            return _drive_work(
                 sessions,
-                work.id,
+                work,
                 dispatcher=dispatcher,
                 lease_ttl=lease_ttl,
                 stop=halt,
