@@ -16,6 +16,7 @@ from tqdm import tqdm
 
 from robofarm import db
 from robofarm.concurrency import AUTO_MAX_RUNS, RunsAtOnce
+from robofarm.coordinator.child import ChildProcessDispatcher
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
@@ -409,7 +410,11 @@ def _serve_concurrently(
         )
 
     def drive_one(work: Work) -> bool:
-        dispatcher = farm.sibling() if isinstance(farm, RayDispatcher) else LocalDispatcher()
+        dispatcher = (
+            farm.sibling()
+            if isinstance(farm, RayDispatcher | ChildProcessDispatcher)
+            else LocalDispatcher()
+        )
         try:
             return _drive_work(
                 sessions,

@@ -28,13 +28,14 @@ from sqlalchemy import Engine
 from sqlalchemy.exc import OperationalError
 
 from robofarm import db
+from robofarm.coordinator.child import ChildProcessDispatcher
 from robofarm.coordinator.dispatch import Dispatcher
 from robofarm.coordinator.errors import FarmError
 
 STOP_GRACE_SECONDS = 30.0
-"""How long shutting down waits for the coordinator: with Ray it stops within a second;
-in-process (``--local``) it first finishes the robot it is evaluating. A second signal
-stops waiting (exit 130); the run is then resumed once its lease expires."""
+"""How long shutting down waits for the coordinator: it stops within a second (with
+``--local`` it kills the child process evaluating a robot, which stays pending). A second
+signal stops waiting (exit 130); the run is then resumed once its lease expires."""
 
 
 class ServeError(ValueError):
@@ -285,7 +286,13 @@ def serve(
             # In the main thread, where ray.init belongs, before the server starts (so a farm
             # that refuses us is one line) and before the signals are taken over: ray.init
             # sets a SIGTERM handler of its own (sys.exit), which must not be the one left.
-            dispatcher = make_dispatcher(local=local, ray_address=ray_address)
+            # With --local the robots are evaluated in a child process, not beside the
+            # routes: in this one they would hold the GIL the requests need.
+            dispatcher = (
+                ChildProcessDispatcher()
+                if local
+                else make_dispatcher(local=False, ray_address=ray_address)
+            )
         with _signals(shutdown):
             if dispatcher is not None:
                 engine = db.make_engine(database_url)
