@@ -10,7 +10,9 @@ import os
 import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from typing import Any, Protocol
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 from robofarm.coordinator.errors import FarmError
 from robofarm.coordinator.rayenv import apply_cluster_env
@@ -25,6 +27,40 @@ class Dispatcher(Protocol):
     ) -> Iterator[TaskResult]: ...
 
     def close(self) -> None: ...
+
+
+Spare = Callable[[int], Sequence[TaskRequest]]
+"""Up to that many requests to run on CPUs that would otherwise be idle: guesses of the
+next generation's robots (``coordinator.speculation``)."""
+
+
+@runtime_checkable
+class SpareDispatcher(Protocol):
+    """A dispatcher that can fill idle CPUs with guesses (``Spare``) and hand a guess's
+    result over when a later ``run`` asks for exactly that request."""
+
+    def run(
+        self,
+        requests: Sequence[TaskRequest],
+        *,
+        stop: threading.Event | None = None,
+        spare: Spare | None = None,
+    ) -> Iterator[TaskResult]: ...
+
+    def discard_spare(self) -> None: ...
+
+
+@dataclass
+class SpareCounts:
+    """What the guesses came to: started, handed over (the robot was the one guessed),
+    and thrown away (cancelled or finished unasked), with the CPU-seconds of those that
+    finished either way."""
+
+    started: int = 0
+    adopted: int = 0
+    discarded: int = 0
+    adopted_seconds: float = 0.0
+    discarded_seconds: float = 0.0
 
 
 class LocalDispatcher:
@@ -64,7 +100,25 @@ class CpuSlots:
     def __init__(self, *, capacity: Callable[[], int]) -> None:
         self._capacity = capacity
         self._used = 0
+        self._drivers = 0
         self._changed = threading.Condition()
+
+    @contextmanager
+    def driving(self) -> Iterator[None]:
+        """While a dispatcher has a generation of its own in flight: guesses are made only
+        while one alone does, so that they never hold CPUs another run's robots need."""
+        with self._changed:
+            self._drivers += 1
+        try:
+            yield
+        finally:
+            with self._changed:
+                self._drivers -= 1
+
+    @property
+    def drivers(self) -> int:
+        with self._changed:
+            return self._drivers
 
     def take(self, wanted: int) -> int:
         """Up to ``wanted`` slots, as many as are free now (maybe 0)."""
@@ -178,6 +232,12 @@ class RayDispatcher:
         self._wait_timeout = min(wait_timeout, 0.2) if self._shared else wait_timeout
         self.slots = slots if slots is not None else CpuSlots(capacity=self.capacity)
         self._pending: dict[Any, TaskRequest] = {}
+        self._spare: dict[Any, TaskRequest] = {}
+        """Guesses in flight, kept across ``run`` calls."""
+        self._spare_done: dict[int, TaskResult] = {}
+        self._spare_asked: dict[int, TaskRequest] = {}
+        """Finished guesses' results and their requests, by robot id, until asked for."""
+        self.spare_counts = SpareCounts()
 
     def sibling(self) -> RayDispatcher:
         """A dispatcher for another run on the same cluster, sharing this one's CPU budget.
@@ -194,10 +254,49 @@ class RayDispatcher:
         return max(1, cpus * self._in_flight_per_cpu)
 
     def run(
-        self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
+        self,
+        requests: Sequence[TaskRequest],
+        *,
+        stop: threading.Event | None = None,
+        spare: Spare | None = None,
+    ) -> Iterator[TaskResult]:
+        """The results of ``requests`` as they complete. With ``spare``, CPUs left idle
+        once every request is out are given guesses (``SpareDispatcher``), still running
+        when this returns; a later call gets a guess's result for a request equal to it."""
+        with self.slots.driving():
+            ready, queue = self._adopt(requests)
+            yield from ready
+            queue.reverse()
+            yield from self._stream(queue, stop, spare)
+
+    def _adopt(self, requests: Sequence[TaskRequest]) -> tuple[list[TaskResult], list[TaskRequest]]:
+        """Take over the guesses equal to ``requests`` (finished: their results; running:
+        as this call's own tasks), discard every other guess; the rest to send."""
+        ready: list[TaskResult] = []
+        queue: list[TaskRequest] = []
+        running = {request.robot_id: (ref, request) for ref, request in self._spare.items()}
+        for request in requests:
+            done = self._spare_done.get(request.robot_id)
+            if done is not None and self._spare_asked[request.robot_id] == request:
+                del self._spare_done[request.robot_id]
+                self.spare_counts.adopted += 1
+                self.spare_counts.adopted_seconds += done.wall_seconds
+                ready.append(done)
+                continue
+            ref, guessed = running.get(request.robot_id, (None, None))
+            if ref is not None and guessed == request:
+                del self._spare[ref]
+                self._pending[ref] = request  # its CPU slot goes with it
+                self.spare_counts.adopted += 1
+                continue
+            queue.append(request)
+        self.discard_spare()
+        return ready, queue
+
+    def _stream(
+        self, queue: list[TaskRequest], stop: threading.Event | None, spare: Spare | None
     ) -> Iterator[TaskResult]:
         ray = self._ray
-        queue = list(reversed(requests))
         while queue or self._pending:
             if stop is not None and stop.is_set():
                 self.cancel()  # a cancelled run frees the farm's CPUs at once
@@ -205,20 +304,63 @@ class RayDispatcher:
             for _ in range(self.slots.take(len(queue))):
                 request = queue.pop()
                 self._pending[self._remote.remote(request)] = request
+            if not queue and spare is not None and self.slots.drivers == 1:
+                self._fill(spare)
             if not self._pending:
                 self.slots.wait(self._wait_timeout)  # every CPU busy with other runs' tasks
                 continue
-            ready, _ = ray.wait(list(self._pending), num_returns=1, timeout=self._wait_timeout)
+            waiting = [*self._pending, *self._spare]
+            ready, _ = ray.wait(waiting, num_returns=1, timeout=self._wait_timeout)
             for ref in ready:
+                if ref in self._spare:
+                    self._keep_guess(ref)
+                    continue
                 request = self._pending.pop(ref)
                 self.slots.give(1)
-                try:
-                    result: TaskResult = ray.get(ref)
-                except ray.exceptions.RayTaskError as error:
-                    result = failed_result(request, f"task raised: {error.cause!r}")
-                except ray.exceptions.TaskCancelledError:
-                    continue
-                yield result
+                result = self._result(ref, request)
+                if result is not None:
+                    yield result
+
+    def _fill(self, spare: Spare) -> None:
+        """Every free CPU slot given a guess, as far as there are guesses."""
+        free = self.slots.take(1 << 30)
+        if free == 0:
+            return
+        guesses = list(spare(free))[:free]
+        self.slots.give(free - len(guesses))
+        for request in guesses:
+            self._spare[self._remote.remote(request)] = request
+        self.spare_counts.started += len(guesses)
+
+    def _keep_guess(self, ref: Any) -> None:
+        request = self._spare.pop(ref)
+        self.slots.give(1)
+        result = self._result(ref, request)
+        if result is not None:
+            self._spare_done[request.robot_id] = result
+            self._spare_asked[request.robot_id] = request
+
+    def _result(self, ref: Any, request: TaskRequest) -> TaskResult | None:
+        ray = self._ray
+        try:
+            result: TaskResult = ray.get(ref)
+        except ray.exceptions.RayTaskError as error:
+            return failed_result(request, f"task raised: {error.cause!r}")
+        except ray.exceptions.TaskCancelledError:
+            return None
+        return result
+
+    def discard_spare(self) -> None:
+        """Drop every guess: cancel those running, forget the finished ones."""
+        for ref in list(self._spare):
+            self._ray.cancel(ref, force=False)
+        self.slots.give(len(self._spare))
+        self.spare_counts.discarded += len(self._spare) + len(self._spare_done)
+        finished = self._spare_done.values()
+        self.spare_counts.discarded_seconds += sum(r.wall_seconds for r in finished)
+        self._spare.clear()
+        self._spare_done.clear()
+        self._spare_asked.clear()
 
     def cancel(self) -> None:
         """Cancel the tasks in flight, freeing their CPUs for other runs.
@@ -235,13 +377,15 @@ class RayDispatcher:
             self._ray.cancel(ref, force=False)
         self.slots.give(len(self._pending))
         self._pending.clear()
+        self.discard_spare()
 
     def close(self) -> None:
         if self._owns_cluster:
             # Shutting the cluster down stops every task; cancelling them first would
             # only race their completion.
-            self.slots.give(len(self._pending))
+            self.slots.give(len(self._pending) + len(self._spare))
             self._pending.clear()
+            self._spare.clear()
             self._ray.shutdown()
         else:
             self.cancel()

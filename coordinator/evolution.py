@@ -127,31 +127,33 @@ class Evolution:
 
     def ask(self, state: EvolutionState) -> tuple[Individual, ...]:
         """The next generation's offspring: tournament, then mutation, each from its own seed."""
-        generation = state.generation + 1
         fitness = [_fitness(i) for i in state.population]
-        seed = self.config.seed
-        lamarckian = self.config.inheritance == "lamarckian"
-        offspring = []
-        for index in range(self.config.offspring_size):
-            rng = generator(seed, Purpose.TOURNAMENT, generation, index)
-            parent = state.population[
-                selection.tournament(fitness, self.config.tournament_size, rng)
-            ]
-            genome = parent.genome
-            if lamarckian and parent.learned_params:
-                genome = robot.with_parameters(genome, parent.learned_params)
-            child = robot.mutate(
-                genome, generator(seed, Purpose.MUTATION, generation, index), self.mutation_settings
-            )
-            offspring.append(
-                Individual(
-                    robot_id=self.robot_id(generation, index),
-                    parent_id=parent.robot_id,
-                    generation=generation,
-                    genome=child,
-                )
-            )
-        return tuple(offspring)
+        return tuple(
+            self.child(state, index, fitness) for index in range(self.config.offspring_size)
+        )
+
+    def parent_rank(self, state: EvolutionState, index: int, fitness: Sequence[float]) -> int:
+        """Where in ``state``'s ranked population the parent of offspring ``index`` of the
+        next generation is: the winner of that child's own tournament (``fitness`` is the
+        population's, in its order)."""
+        rng = generator(self.config.seed, Purpose.TOURNAMENT, state.generation + 1, index)
+        return selection.tournament(fitness, self.config.tournament_size, rng)
+
+    def child(self, state: EvolutionState, index: int, fitness: Sequence[float]) -> Individual:
+        """Offspring ``index`` of the next generation, alone: the same robot ``ask`` makes,
+        whatever else is asked (each child has its own seeds)."""
+        generation = state.generation + 1
+        parent = state.population[self.parent_rank(state, index, fitness)]
+        genome = parent.genome
+        if self.config.inheritance == "lamarckian" and parent.learned_params:
+            genome = robot.with_parameters(genome, parent.learned_params)
+        mutation = generator(self.config.seed, Purpose.MUTATION, generation, index)
+        return Individual(
+            robot_id=self.robot_id(generation, index),
+            parent_id=parent.robot_id,
+            generation=generation,
+            genome=robot.mutate(genome, mutation, self.mutation_settings),
+        )
 
     def tell(self, state: EvolutionState, offspring: Sequence[Individual]) -> EvolutionState:
         """Survivor selection over the evaluated offspring of generation ``state.generation+1``."""

@@ -17,7 +17,7 @@ import socket
 import threading
 import time
 import uuid
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from functools import partial
@@ -28,7 +28,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from robofarm import db, robot
 from robofarm.coordinator.config import RunConfig
-from robofarm.coordinator.dispatch import Dispatcher
+from robofarm.coordinator.dispatch import Dispatcher, SpareDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
 from robofarm.coordinator.ordering import (
@@ -40,6 +40,7 @@ from robofarm.coordinator.ordering import (
     predicted_seconds,
 )
 from robofarm.coordinator.population_diversity import Diversity, population_diversity
+from robofarm.coordinator.speculation import Speculator
 from robofarm.worker.task import TaskRequest, TaskResult
 
 
@@ -149,17 +150,21 @@ class Coordinator:
         progress: ProgressCallback | None = None,
         stop: threading.Event | None = None,
         order: DispatchOrder = "longest-first",
+        speculate: bool = True,
     ) -> None:
         """``stop``, once set, ends ``run`` early with ``CoordinatorStopped``: the results
         already back are kept and the lease is released at once, so that any coordinator
         can carry the run on without waiting for the lease to expire. ``order`` is the
-        order of a generation's dispatch (``coordinator.ordering``); results never depend
-        on it."""
+        order of a generation's dispatch (``coordinator.ordering``); ``speculate`` gives
+        the CPUs a generation's tail leaves idle guesses of the next generation's robots
+        (``coordinator.speculation``; with a dispatcher that takes them, Ray's). Results
+        depend on neither."""
         if lease_ttl <= 0:
             raise ValueError(f"lease_ttl: must be > 0 s, got {lease_ttl}")
         if order not in DISPATCH_ORDERS:
             raise ValueError(f"order: expected one of {DISPATCH_ORDERS}, got {order!r}")
         self.order: DispatchOrder = order
+        self.speculate = speculate
         self.sessions = sessions
         self.dispatcher = dispatcher
         self.owner = owner or default_owner()
@@ -210,6 +215,8 @@ class Coordinator:
                 self._catch_up_diversity(run_id)
             self._tx(lambda s: db.set_run_status(s, run_id, "finished"))
         finally:
+            if isinstance(self.dispatcher, SpareDispatcher):
+                self.dispatcher.discard_spare()  # guesses of a generation that never came
             self._diversity_pool.shutdown(wait=True)
             self._tx(lambda s: db.release_lease(s, run_id, self.owner))
         return state
@@ -294,15 +301,7 @@ class Coordinator:
             run_id, [r for r in rows if r.status == "pending"], individuals, state
         )
         requests = [
-            TaskRequest(
-                robot_id=r.robot_id,
-                genome=r.genome,
-                physics=config.physics,
-                terrain=config.terrain,
-                duration=config.duration,
-                learning_budget=config.learning_budget,
-                seed=evolution.learning_seed(generation, index_of[r.robot_id]),
-            )
+            _request(config, evolution, generation, index_of[r.robot_id], r.robot_id, r.genome)
             for r in pending
         ]
         # The best so far includes this generation's robots recorded before a resume.
@@ -312,11 +311,14 @@ class Coordinator:
         self._report(run_id, evolution, generation, done, len(individuals), best)
         writer = _ResultWriter(self._tx, run_id)
         dispatched = False
+        speculator = self._speculator(evolution, generation, individuals, state, rows)
         try:
-            for result in self.dispatcher.run(requests, stop=heartbeat.halt):
+            for result in self._dispatch(requests, heartbeat.halt, speculator):
                 writer.put(result)  # written once whoever holds the run now: idempotent
                 if heartbeat.halt.is_set():
                     break
+                if speculator is not None:
+                    speculator.record(result.robot_id, result.fitness, result.learned_params)
                 done += 1
                 best = result.fitness if best is None else max(best, result.fitness)
                 self._report(run_id, evolution, generation, done, len(individuals), best)
@@ -340,6 +342,42 @@ class Coordinator:
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
         return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
+
+    def _speculator(
+        self,
+        evolution: Evolution,
+        generation: int,
+        individuals: Sequence[Individual],
+        state: EvolutionState | None,
+        rows: Sequence[db.RobotRow],
+    ) -> Speculator | None:
+        """Guesses of generation ``generation + 1`` for this generation's tail, when the
+        dispatcher takes them; it knows the results recorded before a resume."""
+        if not self.speculate or not isinstance(self.dispatcher, SpareDispatcher):
+            return None
+        config = evolution.config
+
+        def request_for(child: Individual, index: int) -> TaskRequest:
+            genome = robot.dumps(child.genome)
+            return _request(config, evolution, generation + 1, index, child.robot_id, genome)
+
+        speculator = Speculator(
+            evolution=evolution, before=state, robots=individuals, request_for=request_for
+        )
+        for r in rows:
+            if r.status != "pending" and r.fitness is not None:
+                speculator.record(r.robot_id, r.fitness, r.learned_params or ())
+        return speculator
+
+    def _dispatch(
+        self,
+        requests: Sequence[TaskRequest],
+        halt: threading.Event,
+        speculator: Speculator | None,
+    ) -> Iterator[TaskResult]:
+        if speculator is not None and isinstance(self.dispatcher, SpareDispatcher):
+            return self.dispatcher.run(requests, stop=halt, spare=speculator.guesses)
+        return self.dispatcher.run(requests, stop=halt)
 
     def _in_dispatch_order(
         self,
@@ -531,6 +569,26 @@ class _ResultWriter:
                     break
             if batch:
                 self._tx(partial(_record, run_id=self._run_id, results=tuple(batch)))
+
+
+def _request(
+    config: RunConfig,
+    evolution: Evolution,
+    generation: int,
+    index: int,
+    robot_id: int,
+    genome: str,
+) -> TaskRequest:
+    """The task of robot ``index`` of ``generation``: its seeds come from its place alone."""
+    return TaskRequest(
+        robot_id=robot_id,
+        genome=genome,
+        physics=config.physics,
+        terrain=config.terrain,
+        duration=config.duration,
+        learning_budget=config.learning_budget,
+        seed=evolution.learning_seed(generation, index),
+    )
 
 
 def _record(session: Session, *, run_id: int, results: Sequence[TaskResult]) -> list[bool]:

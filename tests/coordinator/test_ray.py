@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import time
+
+import numpy as np
 import pytest
 
-from robofarm import db
+from robofarm import db, robot
 from robofarm.coordinator.config import build_config
 from robofarm.coordinator.dispatch import LocalDispatcher, RayDispatcher
 from robofarm.coordinator.runner import Coordinator
-from robofarm.worker.task import TaskRequest
+from robofarm.worker.task import TaskRequest, TaskResult, run_task
 from tests.conftest import TINY
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -43,6 +46,62 @@ def test_one_or_two_ray_workers_give_the_database_of_a_serial_run(tmp_path) -> N
         finally:
             dispatcher.close()
         assert dump == reference
+        counts = dispatcher.spare_counts
+        if cpus == 2:  # each generation's last robot left a CPU to a guess of the next
+            assert counts.started >= 1
+            assert counts.adopted + counts.discarded == counts.started
+        else:
+            assert counts.started == 0
+
+
+def _task(robot_id: int, seed: int) -> TaskRequest:
+    genome = robot.dumps(robot.random_genome(np.random.default_rng(robot_id)))
+    return TaskRequest(
+        robot_id=robot_id, genome=genome, physics="fast", duration=0.5, learning_budget=2, seed=seed
+    )
+
+
+def _same(a: TaskResult, b: TaskResult) -> bool:
+    return (a.robot_id, a.fitness, a.learned_params, a.samples) == (
+        b.robot_id,
+        b.fitness,
+        b.learned_params,
+        b.samples,
+    )
+
+
+def test_a_guess_is_handed_over_only_for_an_equal_request() -> None:
+    own, guess = _task(1, seed=1), _task(2, seed=2)
+    dispatcher = RayDispatcher(num_cpus=2)
+    try:
+        offered: list[int] = []
+
+        def spare(count: int) -> list[TaskRequest]:
+            offered.append(count)
+            return [guess] if len(offered) == 1 else []
+
+        first = list(dispatcher.run([own], spare=spare))
+        assert [r.robot_id for r in first] == [1]
+        assert offered and offered[0] == 1  # the one CPU the single robot left free
+        assert dispatcher.spare_counts.started == 1
+        second = list(dispatcher.run([guess]))  # the guess, running or done, is taken over
+        assert len(second) == 1 and _same(second[0], run_task(guess))
+        assert dispatcher.spare_counts.adopted == 1
+
+        list(dispatcher.run([own], spare=lambda count: [guess]))
+        other = _task(2, seed=3)  # the same robot with other seeds: not the guess
+        third = list(dispatcher.run([other]))
+        assert len(third) == 1 and _same(third[0], run_task(other))
+        counts = dispatcher.spare_counts
+        assert (counts.started, counts.adopted, counts.discarded) == (2, 1, 1)
+        import ray
+
+        deadline = time.monotonic() + 30
+        while ray.available_resources().get("CPU", 0.0) < 2.0:  # nothing left running
+            assert time.monotonic() < deadline, "a discarded guess kept its CPU"
+            time.sleep(0.05)
+    finally:
+        dispatcher.close()
 
 
 def test_task_errors_become_failed_robots_not_retries() -> None:
