@@ -10,7 +10,6 @@ import os
 import signal
 import threading
 from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
@@ -95,40 +94,65 @@ class CpuSlots:
     tasks than CPUs (a task beyond that would queue on the driver's node, see
     ``RayDispatcher``). ``capacity`` is asked again at every ``take``, so nodes that join
     or leave change the budget.
+
+    Guesses of a run's next generation (``SpareDispatcher``) come last: they get only
+    slots no run's robots are waiting for, and give theirs back (cancelled by the
+    dispatcher that started them, within its next wait) as soon as some run's robots are
+    short, so that several runs at once lose nothing to them.
     """
 
     def __init__(self, *, capacity: Callable[[], int]) -> None:
         self._capacity = capacity
         self._used = 0
-        self._drivers = 0
+        self._guessing = 0
+        """Slots held by guesses (``SpareDispatcher``): the first to give way."""
+        self._reclaim = 0
+        """Slots a run's own robots are short of while guesses hold some."""
         self._changed = threading.Condition()
 
-    @contextmanager
-    def driving(self) -> Iterator[None]:
-        """While a dispatcher has a generation of its own in flight: guesses are made only
-        while one alone does, so that they never hold CPUs another run's robots need."""
-        with self._changed:
-            self._drivers += 1
-        try:
-            yield
-        finally:
-            with self._changed:
-                self._drivers -= 1
-
-    @property
-    def drivers(self) -> int:
-        with self._changed:
-            return self._drivers
-
     def take(self, wanted: int) -> int:
-        """Up to ``wanted`` slots, as many as are free now (maybe 0)."""
+        """Up to ``wanted`` slots for a run's own robots, as many as are free now (maybe
+        0). Short of slots while guesses hold some, it asks those back (``reclaim``)."""
         if wanted <= 0:
             return 0
         with self._changed:
             free = max(0, self._capacity() - self._used)
             granted = min(wanted, free)
             self._used += granted
+            if granted < wanted and self._guessing:
+                self._reclaim = min(self._guessing, max(self._reclaim, wanted - granted))
             return granted
+
+    def take_spare(self, wanted: int) -> int:
+        """Up to ``wanted`` free slots for guesses, none while any run's robots wait."""
+        if wanted <= 0:
+            return 0
+        with self._changed:
+            if self._reclaim:
+                return 0
+            granted = min(wanted, max(0, self._capacity() - self._used))
+            self._used += granted
+            self._guessing += granted
+            return granted
+
+    def give_spare(self, count: int) -> None:
+        """Slots of guesses that ended (done, cancelled, or given back)."""
+        with self._changed:
+            self._guessing = max(0, self._guessing - count)
+        self.give(count)
+
+    def adopt_spare(self, count: int) -> None:
+        """Slots of running guesses that turned out right: now a run's own robots'."""
+        with self._changed:
+            self._guessing = max(0, self._guessing - count)
+
+    def reclaim(self, held: int) -> int:
+        """How many of the ``held`` guesses of the caller to cancel now, for runs whose
+        robots are short of slots."""
+        with self._changed:
+            back = min(held, self._reclaim)
+            self._reclaim -= back
+            return back
 
     def give(self, count: int) -> None:
         if count <= 0:
@@ -263,11 +287,10 @@ class RayDispatcher:
         """The results of ``requests`` as they complete. With ``spare``, CPUs left idle
         once every request is out are given guesses (``SpareDispatcher``), still running
         when this returns; a later call gets a guess's result for a request equal to it."""
-        with self.slots.driving():
-            ready, queue = self._adopt(requests)
-            yield from ready
-            queue.reverse()
-            yield from self._stream(queue, stop, spare)
+        ready, queue = self._adopt(requests)
+        yield from ready
+        queue.reverse()
+        yield from self._stream(queue, stop, spare)
 
     def _adopt(self, requests: Sequence[TaskRequest]) -> tuple[list[TaskResult], list[TaskRequest]]:
         """Take over the guesses equal to ``requests`` (finished: their results; running:
@@ -287,6 +310,7 @@ class RayDispatcher:
             if ref is not None and guessed == request:
                 del self._spare[ref]
                 self._pending[ref] = request  # its CPU slot goes with it
+                self.slots.adopt_spare(1)
                 self.spare_counts.adopted += 1
                 continue
             queue.append(request)
@@ -304,7 +328,9 @@ class RayDispatcher:
             for _ in range(self.slots.take(len(queue))):
                 request = queue.pop()
                 self._pending[self._remote.remote(request)] = request
-            if not queue and spare is not None and self.slots.drivers == 1:
+            if self._spare:
+                self._give_way(self.slots.reclaim(len(self._spare)))
+            if not queue and spare is not None:
                 self._fill(spare)
             if not self._pending:
                 self.slots.wait(self._wait_timeout)  # every CPU busy with other runs' tasks
@@ -323,18 +349,26 @@ class RayDispatcher:
 
     def _fill(self, spare: Spare) -> None:
         """Every free CPU slot given a guess, as far as there are guesses."""
-        free = self.slots.take(1 << 30)
+        free = self.slots.take_spare(1 << 30)
         if free == 0:
             return
         guesses = list(spare(free))[:free]
-        self.slots.give(free - len(guesses))
+        self.slots.give_spare(free - len(guesses))
         for request in guesses:
             self._spare[self._remote.remote(request)] = request
         self.spare_counts.started += len(guesses)
 
+    def _give_way(self, count: int) -> None:
+        """Cancel the ``count`` newest guesses: another run's robots need their CPUs."""
+        for ref in list(self._spare)[len(self._spare) - count :]:
+            del self._spare[ref]
+            self._ray.cancel(ref, force=False)
+            self.spare_counts.discarded += 1
+        self.slots.give_spare(count)
+
     def _keep_guess(self, ref: Any) -> None:
         request = self._spare.pop(ref)
-        self.slots.give(1)
+        self.slots.give_spare(1)
         result = self._result(ref, request)
         if result is not None:
             self._spare_done[request.robot_id] = result
@@ -354,7 +388,7 @@ class RayDispatcher:
         """Drop every guess: cancel those running, forget the finished ones."""
         for ref in list(self._spare):
             self._ray.cancel(ref, force=False)
-        self.slots.give(len(self._spare))
+        self.slots.give_spare(len(self._spare))
         self.spare_counts.discarded += len(self._spare) + len(self._spare_done)
         finished = self._spare_done.values()
         self.spare_counts.discarded_seconds += sum(r.wall_seconds for r in finished)
@@ -383,7 +417,8 @@ class RayDispatcher:
         if self._owns_cluster:
             # Shutting the cluster down stops every task; cancelling them first would
             # only race their completion.
-            self.slots.give(len(self._pending) + len(self._spare))
+            self.slots.give(len(self._pending))
+            self.slots.give_spare(len(self._spare))
             self._pending.clear()
             self._spare.clear()
             self._ray.shutdown()

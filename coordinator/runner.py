@@ -301,7 +301,7 @@ class Coordinator:
             run_id, [r for r in rows if r.status == "pending"], individuals, state
         )
         requests = [
-            _request(config, evolution, generation, index_of[r.robot_id], r.robot_id, r.genome)
+            task_request(config, evolution, generation, index_of[r.robot_id], r.robot_id, r.genome)
             for r in pending
         ]
         # The best so far includes this generation's robots recorded before a resume.
@@ -359,7 +359,7 @@ class Coordinator:
 
         def request_for(child: Individual, index: int) -> TaskRequest:
             genome = robot.dumps(child.genome)
-            return _request(config, evolution, generation + 1, index, child.robot_id, genome)
+            return task_request(config, evolution, generation + 1, index, child.robot_id, genome)
 
         speculator = Speculator(
             evolution=evolution, before=state, robots=individuals, request_for=request_for
@@ -571,7 +571,7 @@ class _ResultWriter:
                 self._tx(partial(_record, run_id=self._run_id, results=tuple(batch)))
 
 
-def _request(
+def task_request(
     config: RunConfig,
     evolution: Evolution,
     generation: int,

@@ -38,6 +38,7 @@ import numpy as np
 from sqlalchemy.orm import Session
 
 from robofarm import db, robot
+from robofarm.bench.replay import speculation_projection
 from robofarm.concurrency import RunsAtOnce
 from robofarm.coordinator.config import RunConfig, build_config
 from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher
@@ -231,6 +232,42 @@ def measure_concurrent(workers: int, configs: Sequence[RunConfig]) -> tuple[int,
     return sum(g.evaluations for g in generations), wall, busy / (workers * wall)
 
 
+def measure_speculation(workers: int, config: RunConfig) -> dict[str, object]:
+    """The same run driven twice on a real Ray of ``workers`` CPUs, without guesses and
+    with (the coordinator's default): whole-run wall times and what the guesses came to."""
+    walls: dict[bool, float] = {}
+    counts = None
+    for speculate in (False, True):
+        with tempfile.TemporaryDirectory(prefix="robofarm-bench-guesses-") as tmp:
+            engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
+            db.migrate(engine)
+            sessions = db.session_factory(engine)
+            with sessions() as session:
+                run_id = db.create_run(
+                    session, config=config.model_dump(mode="json"), seed=config.seed
+                )
+                session.commit()
+            farm = RayDispatcher(num_cpus=workers)
+            try:
+                started = time.perf_counter()
+                Coordinator(sessions=sessions, dispatcher=farm, speculate=speculate).run(run_id)
+                walls[speculate] = time.perf_counter() - started
+                counts = farm.spare_counts
+            finally:
+                farm.close()
+                engine.dispose()
+    assert counts is not None
+    return {
+        "workers": workers,
+        "wall_s_without": round(walls[False], 2),
+        "wall_s_with": round(walls[True], 2),
+        "speed_up": round(walls[False] / walls[True], 4),
+        "guesses_started": counts.started,
+        "guesses_adopted": counts.adopted,
+        "guesses_discarded": counts.discarded,
+    }
+
+
 def _spearman(pairs: Sequence[tuple[float, float]]) -> float:
     """Rank agreement of the predictions with the measured times."""
     from scipy.stats import spearmanr
@@ -386,6 +423,20 @@ def study_projection(
     }
 
 
+def _with_guesses(projection: dict[str, object], guesses: dict[str, object]) -> None:
+    """The one-run goal judged with guesses: the lower of the two selections' shares."""
+    projection["one_run_with_guesses"] = guesses
+    goal = projection["goal_one_run_64_cpus"]
+    assert isinstance(goal, dict)
+    shares = []
+    for selection in guesses.values():
+        assert isinstance(selection, dict)
+        shares.append(float(selection["64_cpus"]["with_guesses"]))
+    goal["longest_first"] = goal["after"]
+    goal["after"] = min(shares)
+    goal["met"] = goal["after"] >= GOAL_ONE_RUN_64_CPUS
+
+
 def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
     config = bench_config(quick=quick, seed=seed)
     measured = {w: measure(w, config) for w in (1, 2)}
@@ -410,6 +461,16 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
         eval_s=eval_s,
         round_trip=round_trip,
     )
+    # One run with guesses of the next generation (coordinator.speculation): replayed on
+    # 64 and 256 CPUs from real runs of the paper's evolution, tasks drawn as above.
+    task = TASK_KINDS["learning_30"] * eval_s
+    guesses = speculation_projection(
+        pairs=[(p / mean_task * task, t / mean_task * task) for p, t in pairs],
+        round_trip=round_trip,
+        quick=quick,
+        seed=seed,
+    )
+    _with_guesses(projection, guesses)
     return {
         "config": {
             "robots_per_generation": config.offspring_size,
@@ -434,6 +495,7 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
         },
         "round_trip_s_per_task": round(round_trip, 4),
         "projection": projection,
+        "guesses_on_2_cpus": measure_speculation(2, config),
         "note": (
             "efficiency = throughput(2) / (2 * throughput(1)) over generations after the "
             "first; shares are of W * generation wall time; projections replay the measured "
@@ -442,6 +504,11 @@ def bench_farm(*, quick: bool = False, seed: int = 0) -> dict[str, object]:
             "step sharing the CPUs, before: in breeding order, after: longest predicted "
             "first (each task drawn with the prediction the coordinator made for it); auto "
             "is --concurrent-runs auto's choice; the study is 24 runs of each kind, 1e6 "
-            "evaluations each."
+            "evaluations each. one_run_with_guesses replays real runs of the paper's "
+            "evolution (200 robots, tournaments of 20) on 64 and 256 simulated CPUs with the "
+            "coordinator's own guesses of the next generation (bench.replay); the one-run "
+            "goal is judged on it (after; longest_first without guesses), the lower of "
+            "elitist and generational. guesses_on_2_cpus is one real run on Ray without "
+            "and with guesses."
         ),
     }

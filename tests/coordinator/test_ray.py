@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -185,3 +186,34 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
     finally:
         dispatcher.close()
         engine.dispose()
+
+
+def test_a_guess_gives_its_cpu_to_another_runs_robot_at_once() -> None:
+    import threading
+
+    import ray
+
+    first = RayDispatcher(num_cpus=2)
+    other = first.sibling()
+    try:
+        own = replace(_task(1, seed=1), duration=4.0)  # keeps the first run's loop going
+        guess = replace(_task(2, seed=2), duration=300.0)  # would hold its CPU for minutes
+        results: list[TaskResult] = []
+        runner = threading.Thread(
+            target=lambda: results.extend(first.run([own], spare=lambda count: [guess]))
+        )
+        runner.start()
+        deadline = time.monotonic() + 60
+        while first.spare_counts.started == 0 or ray.available_resources().get("CPU", 0.0) > 0.0:
+            assert time.monotonic() < deadline, "the guess never started"
+            time.sleep(0.05)
+        started = time.monotonic()
+        theirs = list(other.run([_task(3, seed=3)]))  # needs the guess's CPU
+        assert len(theirs) == 1 and theirs[0].error is None
+        assert time.monotonic() - started < 30  # not the guess's 300 s
+        assert first.spare_counts.discarded >= 1
+        runner.join(timeout=60)
+        assert [r.robot_id for r in results] == [1]
+    finally:
+        other.close()
+        first.close()

@@ -61,3 +61,28 @@ def test_never_more_in_flight_than_capacity(capacity: int, steps: list[tuple[boo
             slots.give(back)
             held -= back
         assert 0 <= slots.used == held <= capacity
+
+
+def test_guesses_get_only_slots_no_run_waits_for_and_give_them_back_first() -> None:
+    slots = CpuSlots(capacity=lambda: 4)
+    assert slots.take(2) == 2
+    assert slots.take_spare(5) == 2  # the two free slots
+    assert slots.reclaim(2) == 0  # nobody is short yet
+    assert slots.take(3) == 0  # a run's robots are short of 3 while guesses hold 2
+    assert slots.take_spare(1) == 0  # no new guesses while robots wait
+    assert slots.reclaim(2) == 2  # the guesses' dispatcher is asked for both
+    slots.give_spare(2)
+    assert slots.take(3) == 2
+    assert slots.take_spare(1) == 0  # the farm is full
+    slots.give(4)
+    assert slots.take_spare(1) == 1  # and guesses may come back once slots are free
+
+
+def test_a_right_guess_keeps_its_slot_as_a_runs_own() -> None:
+    slots = CpuSlots(capacity=lambda: 2)
+    assert slots.take_spare(2) == 2
+    slots.adopt_spare(1)  # now a robot of the run's own generation
+    assert slots.take(1) == 0
+    assert slots.reclaim(5) == 1  # only the one slot still a guess's
+    slots.give_spare(1)
+    assert slots.used == 1

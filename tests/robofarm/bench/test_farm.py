@@ -90,6 +90,19 @@ def test_bench_farm_runs_the_same_work_on_one_and_two_cpus() -> None:
     goal = projection["goal_one_run_64_cpus"]
     assert 0.0 < goal["before"] <= 1.0 and 0.0 < goal["after"] <= 1.0
     assert goal["met"] == (goal["after"] >= 0.9)
+    # The goal is judged with guesses: the lower of the two selections' replayed shares.
+    guesses = projection["one_run_with_guesses"]
+    assert set(guesses) == {"elitist", "generational"}
+    with_guesses = [guesses[s]["64_cpus"]["with_guesses"] for s in guesses]
+    assert goal["after"] == min(with_guesses)
+    for selection in guesses.values():
+        for farm in ("64_cpus", "256_cpus"):
+            share = selection[farm]
+            assert 0.0 < share["longest_first"] <= 1.0 and 0.0 < share["with_guesses"] <= 1.0
+            assert share["right_share"] is None or 0.0 <= share["right_share"] <= 1.0
+    real = report["guesses_on_2_cpus"]
+    assert isinstance(real, dict)
+    assert real["guesses_adopted"] + real["guesses_discarded"] <= real["guesses_started"]
     shares = projection["efficiency"]["learning_30"]
     assert set(shares) == {"before", "after"}
     assert "64_cpus_auto_2_runs" in shares["after"] and "256_cpus_auto_8_runs" in shares["after"]
