@@ -132,12 +132,21 @@ class Evolution:
             self.child(state, index, fitness) for index in range(self.config.offspring_size)
         )
 
+    def contestants(self, generation: int, index: int, population: int) -> tuple[int, ...]:
+        """The draw of the tournament that picks the parent of offspring ``index`` of
+        ``generation``: indices into the ``population`` robots it is bred from, ranked
+        best first. It does not depend on their fitness."""
+        rng = generator(self.config.seed, Purpose.TOURNAMENT, generation, index)
+        return selection.contestants(population, self.config.tournament_size, rng)
+
     def parent_rank(self, state: EvolutionState, index: int, fitness: Sequence[float]) -> int:
         """Where in ``state``'s ranked population the parent of offspring ``index`` of the
         next generation is: the winner of that child's own tournament (``fitness`` is the
         population's, in its order)."""
-        rng = generator(self.config.seed, Purpose.TOURNAMENT, state.generation + 1, index)
-        return selection.tournament(fitness, self.config.tournament_size, rng)
+        if not fitness:
+            raise ValueError("fitness: cannot select from an empty population")
+        drawn = self.contestants(state.generation + 1, index, len(fitness))
+        return selection.winner(fitness, drawn)
 
     def child(self, state: EvolutionState, index: int, fitness: Sequence[float]) -> Individual:
         """Offspring ``index`` of the next generation, alone: the same robot ``ask`` makes,

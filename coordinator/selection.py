@@ -14,13 +14,23 @@ def tournament(fitness: Sequence[float], size: int, rng: np.random.Generator) ->
     """
     if not fitness:
         raise ValueError("fitness: cannot select from an empty population")
+    return winner(fitness, contestants(len(fitness), size, rng))
+
+
+def contestants(population: int, size: int, rng: np.random.Generator) -> tuple[int, ...]:
+    """The draw of one tournament: ``size`` indices into a population, with replacement.
+    It does not depend on fitness, so it can be drawn once and judged again later."""
     if size < 1:
         raise ValueError(f"size: must be at least 1, got {size}")
-    contestants = rng.integers(len(fitness), size=size)
-    best = int(contestants[0])
-    for c in contestants[1:]:
-        if fitness[int(c)] > fitness[best]:
-            best = int(c)
+    return tuple(int(c) for c in rng.integers(population, size=size))
+
+
+def winner(fitness: Sequence[float], drawn: Sequence[int]) -> int:
+    """The fittest of ``drawn``; ties go to the one drawn first."""
+    best = drawn[0]
+    for c in drawn[1:]:
+        if fitness[c] > fitness[best]:
+            best = c
     return best
 
 

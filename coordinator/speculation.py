@@ -28,6 +28,7 @@ import bisect
 import math
 from collections.abc import Callable, Sequence
 
+from robofarm.coordinator import selection
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
 from robofarm.worker.task import TaskRequest
 
@@ -73,6 +74,7 @@ class Speculator:
         self._request_for = request_for
         self._known: dict[int, tuple[float, tuple[float, ...]]] = {}
         self._guessed: set[int] = set()
+        self._draws: dict[tuple[int, int], tuple[int, ...]] = {}
         self._exhausted = False
         """The last call found fewer guesses than asked and no result came since: the
         next finds none either (a farm with CPUs to spare asks at every wait)."""
@@ -112,7 +114,7 @@ class Speculator:
         for index in range(self._evolution_size()):
             if index in self._guessed:
                 continue
-            rank = self._evolution.parent_rank(state, index, fitness)
+            rank = selection.winner(fitness, self._draw(state.generation + 1, index, len(fitness)))
             if math.isinf(fitness[rank]) and fitness[rank] < 0:
                 continue  # its parent is still running: nothing to guess from
             beaten_by = len(scores) - bisect.bisect_right(scores, fitness[rank])
@@ -126,6 +128,14 @@ class Speculator:
             self._guessed.add(index)
             out.append(self._request_for(self._evolution.child(state, index, fitness), index))
         return out
+
+    def _draw(self, generation: int, index: int, population: int) -> tuple[int, ...]:
+        """Child ``index``'s tournament draw, made once: it does not depend on fitness."""
+        key = (index, population)
+        drawn = self._draws.get(key)
+        if drawn is None:
+            drawn = self._draws[key] = self._evolution.contestants(generation, index, population)
+        return drawn
 
     def _evolution_size(self) -> int:
         return self._evolution.config.offspring_size

@@ -628,7 +628,10 @@ def _add_farm(parser: argparse.ArgumentParser, *, json_summary: bool = True) -> 
         "--ray-address", help="join this Ray cluster (default: $RAY_ADDRESS or a local Ray)"
     )
     parser.add_argument(
-        "--local", action="store_true", help="evaluate in this process, without Ray"
+        "--local",
+        action="store_true",
+        help="evaluate on this machine without Ray, one robot at a time (in this process; "
+        "robofarm serve: in one child process, so the API keeps its core)",
     )
     if json_summary:
         parser.add_argument("--json", action="store_true", help="print a JSON summary, no bar")
