@@ -32,8 +32,12 @@ def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -
         if line.strip() and not line.lstrip().startswith("#")
     ]
     text = "\n".join(steps)
-    for needed in ("pg_ctlcluster", "apt_install chromium", "apt_install docker-compose",
-                   "pip install -q -e '.[dev]'"):
+    for needed in (
+        "pg_ctlcluster",
+        "apt_install chromium",
+        "apt_install docker-compose",
+        "pip install -q -e '.[dev]'",
+    ):
         assert needed in text, needed
     # The checks come last, in this order, after every set-up step.
     assert steps[-3:] == [".venv/bin/ruff check .", ".venv/bin/mypy", '.venv/bin/pytest "$@"']

@@ -27,13 +27,33 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # Built from a copy: setuptools builds in the tree, and a stale build/ would leak into it.
     source = out / "src"
     shutil.copytree(
-        ROOT, source, symlinks=True,
-        ignore=shutil.ignore_patterns(".git", ".venv", "build", "*.egg-info", "__pycache__",
-                                      ".*_cache", ".hypothesis", "*.sqlite*"),
+        ROOT,
+        source,
+        symlinks=True,
+        ignore=shutil.ignore_patterns(
+            ".git",
+            ".venv",
+            "build",
+            "*.egg-info",
+            "__pycache__",
+            ".*_cache",
+            ".hypothesis",
+            "*.sqlite*",
+        ),
     )
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "--no-build-isolation",
-         "-w", str(out), str(source)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            "--no-deps",
+            "--no-build-isolation",
+            "-w",
+            str(out),
+            str(source),
+        ],
         check=True,
         capture_output=True,
     )
@@ -58,8 +78,17 @@ def test_a_fresh_venv_imports_robofarm_db_and_not_db(wheel: Path, tmp_path: Path
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
     python = venv / "bin" / "python"
     subprocess.run(
-        [sys.executable, "-m", "pip", "--python", str(python), "install", "-q", "--no-deps",
-         str(wheel)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            str(python),
+            "install",
+            "-q",
+            "--no-deps",
+            str(wheel),
+        ],
         check=True,
         capture_output=True,
     )
@@ -67,7 +96,9 @@ def test_a_fresh_venv_imports_robofarm_db_and_not_db(wheel: Path, tmp_path: Path
     # files (the editable install's finder among them) are not run, so robofarm is the wheel's.
     site = subprocess.run(
         [str(python), "-c", "import sysconfig; print(sysconfig.get_path('purelib'))"],
-        check=True, capture_output=True, text=True,
+        check=True,
+        capture_output=True,
+        text=True,
     ).stdout.strip()
     Path(site, "deps.pth").write_text(sysconfig.get_path("purelib") + "\n")
     probe = (
@@ -80,8 +111,12 @@ def test_a_fresh_venv_imports_robofarm_db_and_not_db(wheel: Path, tmp_path: Path
     )
     env = {key: value for key, value in os.environ.items() if key != "PYTHONPATH"}
     result = subprocess.run(
-        [str(python), "-c", probe], cwd=tmp_path, env=env,
-        check=True, capture_output=True, text=True,
+        [str(python), "-c", probe],
+        cwd=tmp_path,
+        env=env,
+        check=True,
+        capture_output=True,
+        text=True,
     )
     where, importable = result.stdout.splitlines()
     assert where.startswith(site)

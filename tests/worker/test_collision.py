@@ -85,9 +85,7 @@ def _box_on_terrain(placement: str) -> tuple[mujoco.MjModel, mujoco.MjData]:
         userdata=terrain.normalized().ravel().tolist(),
     )
     pos, quat = _PLACEMENTS[placement]
-    spec.worldbody.add_geom(
-        type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="t", pos=pos, quat=quat
-    )
+    spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname="t", pos=pos, quat=quat)
     body = spec.worldbody.add_body(name="box")
     body.add_freejoint()
     body.add_geom(name="box", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.03, 0.03, 0.03])
@@ -101,9 +99,7 @@ _HEIGHTS = make_terrain(TerrainSettings()).heights
 
 def _contacts(model: mujoco.MjModel, data: mujoco.MjData) -> list[tuple[float, ...]]:
     mujoco.mj_forward(model, data)
-    return [
-        (c.dist, *c.pos, *c.frame, c.geom[0], c.geom[1]) for c in data.contact[: data.ncon]
-    ]
+    return [(c.dist, *c.pos, *c.frame, c.geom[0], c.geom[1]) for c in data.contact[: data.ncon]]
 
 
 @settings(max_examples=300, deadline=None)
