@@ -10,13 +10,11 @@ import time
 
 import numpy as np
 
-from robofarm import db, robot
+from robofarm import robot
 from robofarm.coordinator.child import ChildProcessDispatcher
-from robofarm.coordinator.config import build_config
 from robofarm.coordinator.dispatch import LocalDispatcher
-from robofarm.coordinator.runner import Coordinator
 from robofarm.worker.task import TaskRequest
-from tests.conftest import TINY
+from tests.coordinator.run_helpers import dumped_run
 
 GENOME = robot.dumps(robot.random_genome(np.random.default_rng(5)))
 
@@ -32,30 +30,15 @@ def _request(robot_id: int, *, duration: float = 0.5) -> TaskRequest:
     )
 
 
-def _run(url: str, dispatcher: object) -> dict[str, object]:
-    engine = db.make_engine(url)
-    db.migrate(engine)
-    sessions = db.session_factory(engine)
-    config = build_config(preset="quick", overrides={**TINY, "seed": 3})
-    with sessions() as session:
-        run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=3)
-        session.commit()
-    Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)  # type: ignore[arg-type]
-    with sessions() as session:
-        dump = db.dump_run(session, run_id)
-    engine.dispose()
-    return dump
-
-
 def test_a_run_evaluated_in_a_child_process_is_the_run_evaluated_in_process(tmp_path) -> None:  # type: ignore[no-untyped-def]
     child = ChildProcessDispatcher()
     try:
-        ours = _run(f"sqlite:///{tmp_path / 'child.sqlite'}", child)
+        ours = dumped_run(f"sqlite:///{tmp_path / 'child.sqlite'}", child, seed=3)
         pid = child._process.pid if child._process is not None else None
     finally:
         child.close()
     assert pid is not None and pid != os.getpid()
-    assert ours == _run(f"sqlite:///{tmp_path / 'local.sqlite'}", LocalDispatcher())
+    assert ours == dumped_run(f"sqlite:///{tmp_path / 'local.sqlite'}", LocalDispatcher(), seed=3)
 
 
 def test_a_stop_kills_the_child_and_leaves_the_robot_unevaluated() -> None:

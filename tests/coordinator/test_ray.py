@@ -14,36 +14,24 @@ from robofarm.coordinator.dispatch import LocalDispatcher, RayDispatcher
 from robofarm.coordinator.runner import Coordinator
 from robofarm.worker.task import TaskRequest, TaskResult, run_task
 from tests.conftest import TINY
+from tests.coordinator.run_helpers import dumped_run
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 
-def _run(url: str, dispatcher: object, seed: int) -> dict:
-    engine = db.make_engine(url)
-    db.migrate(engine)
-    sessions = db.session_factory(engine)
-    config = build_config(
-        preset="quick", overrides={**TINY, "seed": seed, "population_size": 6, "offspring_size": 6}
-    )
-    with sessions() as session:
-        run_id = db.create_run(session, config=config.model_dump(mode="json"), seed=seed)
-        session.commit()
-    Coordinator(sessions=sessions, dispatcher=dispatcher).run(run_id)  # type: ignore[arg-type]
-    with sessions() as session:
-        dump = db.dump_run(session, run_id)
-    engine.dispose()
-    return dump
-
-
 def test_one_or_two_ray_workers_give_the_database_of_a_serial_run(tmp_path) -> None:  # type: ignore[no-untyped-def]
-    reference = _run(f"sqlite:///{tmp_path / 'serial.sqlite'}", LocalDispatcher(), seed=9)
+    reference = dumped_run(
+        f"sqlite:///{tmp_path / 'serial.sqlite'}", LocalDispatcher(), seed=9, robots=6
+    )
     for cpus in (1, 2):
         dispatcher = RayDispatcher(num_cpus=cpus)
         try:
             import ray
 
             assert ray.cluster_resources()["CPU"] == cpus
-            dump = _run(f"sqlite:///{tmp_path / f'ray{cpus}.sqlite'}", dispatcher, seed=9)
+            dump = dumped_run(
+                f"sqlite:///{tmp_path / f'ray{cpus}.sqlite'}", dispatcher, seed=9, robots=6
+            )
         finally:
             dispatcher.close()
         assert dump == reference
