@@ -40,7 +40,12 @@ def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -
     ):
         assert needed in text, needed
     # The checks come last, in this order, after every set-up step.
-    assert steps[-3:] == [".venv/bin/ruff check .", ".venv/bin/mypy", '.venv/bin/pytest "$@"']
+    assert steps[-4:] == [
+        ".venv/bin/ruff check .",
+        ".venv/bin/ruff format --check .",
+        ".venv/bin/mypy",
+        '.venv/bin/pytest "$@"',
+    ]
 
 
 def test_ci_runs_the_readme_test_command_verbatim() -> None:
