@@ -119,7 +119,9 @@ class CpuSlots:
             free = max(0, self._capacity() - self._used)
             granted = min(wanted, free)
             self._used += granted
-            if granted < wanted and self._guessing:
+            if granted == wanted:
+                self._reclaim = 0  # whoever else is still short says so again at its next take
+            elif self._guessing:
                 self._reclaim = min(self._guessing, max(self._reclaim, wanted - granted))
             return granted
 
@@ -137,14 +139,19 @@ class CpuSlots:
 
     def give_spare(self, count: int) -> None:
         """Slots of guesses that ended (done, cancelled, or given back)."""
-        with self._changed:
-            self._guessing = max(0, self._guessing - count)
+        self._forget_guesses(count)
         self.give(count)
 
     def adopt_spare(self, count: int) -> None:
         """Slots of running guesses that turned out right: now a run's own robots'."""
+        self._forget_guesses(count)
+
+    def _forget_guesses(self, count: int) -> None:
         with self._changed:
             self._guessing = max(0, self._guessing - count)
+            # Never more asked back than guesses hold: a claim left over once they are
+            # gone would keep every new guess out for good.
+            self._reclaim = min(self._reclaim, self._guessing)
 
     def reclaim(self, held: int) -> int:
         """How many of the ``held`` guesses of the caller to cancel now, for runs whose

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -50,6 +51,17 @@ def _task(robot_id: int, seed: int) -> TaskRequest:
     )
 
 
+def _once(guesses: list[TaskRequest]) -> Callable[[int], list[TaskRequest]]:
+    """Guesses as a ``Speculator`` makes them: each robot once, whatever is asked after."""
+    left = list(guesses)
+
+    def spare(count: int) -> list[TaskRequest]:
+        given, left[:] = left[:count], left[count:]
+        return given
+
+    return spare
+
+
 def _same(a: TaskResult, b: TaskResult) -> bool:
     return (a.robot_id, a.fitness, a.learned_params, a.samples) == (
         b.robot_id,
@@ -77,7 +89,7 @@ def test_a_guess_is_handed_over_only_for_an_equal_request() -> None:
         assert len(second) == 1 and _same(second[0], run_task(guess))
         assert dispatcher.spare_counts.adopted == 1
 
-        list(dispatcher.run([own], spare=lambda count: [guess]))
+        list(dispatcher.run([own], spare=_once([guess])))
         other = _task(2, seed=3)  # the same robot with other seeds: not the guess
         third = list(dispatcher.run([other]))
         assert len(third) == 1 and _same(third[0], run_task(other))
@@ -188,7 +200,7 @@ def test_a_guess_gives_its_cpu_to_another_runs_robot_at_once() -> None:
         guess = replace(_task(2, seed=2), duration=300.0)  # would hold its CPU for minutes
         results: list[TaskResult] = []
         runner = threading.Thread(
-            target=lambda: results.extend(first.run([own], spare=lambda count: [guess]))
+            target=lambda: results.extend(first.run([own], spare=_once([guess])))
         )
         runner.start()
         deadline = time.monotonic() + 60

@@ -86,3 +86,15 @@ def test_a_right_guess_keeps_its_slot_as_a_runs_own() -> None:
     assert slots.reclaim(5) == 1  # only the one slot still a guess's
     slots.give_spare(1)
     assert slots.used == 1
+
+
+def test_a_claim_on_guesses_ends_with_the_guesses_or_once_the_run_is_served() -> None:
+    slots = CpuSlots(capacity=lambda: 2)
+    assert slots.take_spare(2) == 2
+    assert slots.take(1) == 0  # short of 1: the guesses are asked for it
+    slots.give_spare(2)  # they ended by themselves (a new generation discarded them)
+    assert slots.take_spare(1) == 1  # the claim went with them: guesses may come back
+    assert slots.take(2) == 1  # short again, the one guess is asked for
+    slots.give(1)
+    assert slots.take(1) == 1  # served in full: the claim is dropped
+    assert slots.reclaim(1) == 0
