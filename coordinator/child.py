@@ -27,13 +27,11 @@ from collections.abc import Iterator, Sequence
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 
+from robofarm.coordinator.dispatch import SINGLE_THREAD_ENV, one_at_a_time
 from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 POLL_SECONDS = 0.2
 """How often a wait for the child's answer looks at the stop event and the child."""
-
-SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-"""One CPU for the child: BLAS pools of its own would take the server's core too."""
 
 
 def _serve_tasks(connection: Connection) -> None:
@@ -65,7 +63,9 @@ class ChildProcessDispatcher:
         self._kill()
         ours, theirs = self._context.Pipe(duplex=True)
         saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
-        os.environ.update(SINGLE_THREAD_ENV)  # inherited by the spawned interpreter
+        # One CPU for the child, as for a Ray worker: BLAS pools of its own would take the
+        # server's core too. Set here, the spawned interpreter inherits it.
+        os.environ.update(SINGLE_THREAD_ENV)
         try:
             process = self._context.Process(
                 target=_serve_tasks, args=(theirs,), name="robofarm-evaluator", daemon=True
@@ -105,13 +105,7 @@ class ChildProcessDispatcher:
     def run(
         self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
     ) -> Iterator[TaskResult]:
-        for request in requests:
-            if stop is not None and stop.is_set():
-                return
-            result = self._evaluate(request, stop)
-            if result is None:
-                return
-            yield result
+        return one_at_a_time(requests, stop, lambda request: self._evaluate(request, stop))
 
     def sibling(self) -> ChildProcessDispatcher:
         """A dispatcher for another run driven at once: a child of its own."""

@@ -62,16 +62,29 @@ class SpareCounts:
     discarded_seconds: float = 0.0
 
 
+def one_at_a_time(
+    requests: Sequence[TaskRequest],
+    stop: threading.Event | None,
+    evaluate: Callable[[TaskRequest], TaskResult | None],
+) -> Iterator[TaskResult]:
+    """Each request evaluated in turn, ``stop`` looked at before each; ``evaluate``
+    returning None (a stop that cut its robot short) ends it there."""
+    for request in requests:
+        if stop is not None and stop.is_set():
+            return
+        result = evaluate(request)
+        if result is None:
+            return
+        yield result
+
+
 class LocalDispatcher:
     """Evaluates in the calling process, one robot after another (tests, benchmarks)."""
 
     def run(
         self, requests: Sequence[TaskRequest], *, stop: threading.Event | None = None
     ) -> Iterator[TaskResult]:
-        for request in requests:
-            if stop is not None and stop.is_set():
-                return
-            yield run_task(request)
+        return one_at_a_time(requests, stop, run_task)
 
     def close(self) -> None:
         return None
