@@ -52,14 +52,11 @@ class SpareDispatcher(Protocol):
 @dataclass
 class SpareCounts:
     """What the guesses came to: started, handed over (the robot was the one guessed),
-    and thrown away (cancelled or finished unasked), with the CPU-seconds of those that
-    finished either way."""
+    and thrown away (cancelled or finished unasked)."""
 
     started: int = 0
     adopted: int = 0
     discarded: int = 0
-    adopted_seconds: float = 0.0
-    discarded_seconds: float = 0.0
 
 
 def one_at_a_time(
@@ -278,9 +275,8 @@ class RayDispatcher:
         self._pending: dict[Any, TaskRequest] = {}
         self._spare: dict[Any, TaskRequest] = {}
         """Guesses in flight, kept across ``run`` calls."""
-        self._spare_done: dict[int, TaskResult] = {}
-        self._spare_asked: dict[int, TaskRequest] = {}
-        """Finished guesses' results and their requests, by robot id, until asked for."""
+        self._spare_done: dict[int, tuple[TaskRequest, TaskResult]] = {}
+        """Finished guesses, request and result by robot id, until asked for."""
         self.spare_counts = SpareCounts()
 
     def sibling(self) -> RayDispatcher:
@@ -319,11 +315,10 @@ class RayDispatcher:
         queue: list[TaskRequest] = []
         running = {request.robot_id: (ref, request) for ref, request in self._spare.items()}
         for request in requests:
-            done = self._spare_done.get(request.robot_id)
-            if done is not None and self._spare_asked[request.robot_id] == request:
+            guessed, done = self._spare_done.get(request.robot_id, (None, None))
+            if done is not None and guessed == request:
                 del self._spare_done[request.robot_id]
                 self.spare_counts.adopted += 1
-                self.spare_counts.adopted_seconds += done.wall_seconds
                 ready.append(done)
                 continue
             ref, guessed = running.get(request.robot_id, (None, None))
@@ -391,8 +386,7 @@ class RayDispatcher:
         self.slots.give_spare(1)
         result = self._result(ref, request)
         if result is not None:
-            self._spare_done[request.robot_id] = result
-            self._spare_asked[request.robot_id] = request
+            self._spare_done[request.robot_id] = (request, result)
 
     def _result(self, ref: Any, request: TaskRequest) -> TaskResult | None:
         ray = self._ray
@@ -410,11 +404,8 @@ class RayDispatcher:
             self._ray.cancel(ref, force=False)
         self.slots.give_spare(len(self._spare))
         self.spare_counts.discarded += len(self._spare) + len(self._spare_done)
-        finished = self._spare_done.values()
-        self.spare_counts.discarded_seconds += sum(r.wall_seconds for r in finished)
         self._spare.clear()
         self._spare_done.clear()
-        self._spare_asked.clear()
 
     def cancel(self) -> None:
         """Cancel the tasks in flight, freeing their CPUs for other runs.
