@@ -266,7 +266,7 @@ class Coordinator:
             stats = {s.generation: s for s in db.generation_stats(session, run_id)}
             return EvolutionState(
                 generation=run.generation,
-                population=tuple(_individual(r) for r in members),
+                population=tuple(individual_of(r) for r in members),
                 best_so_far=stats[run.generation].best_so_far,
                 evaluations=evolution.config.evaluations_after(run.generation),
             )
@@ -341,7 +341,7 @@ class Coordinator:
         by_id = {r.robot_id: r for r in rows}
         # The results come from the database, the run's memory; the genomes need not be
         # parsed back: add_robots stored exactly dumps(genome), and loads(dumps(g)) == g.
-        return [_individual(by_id[i.robot_id], i.genome) for i in individuals]
+        return [individual_of(by_id[i.robot_id], i.genome) for i in individuals]
 
     def _speculator(
         self,
@@ -595,7 +595,7 @@ def _record(session: Session, *, run_id: int, results: Sequence[TaskResult]) -> 
     return db.record_results(session, run_id, [(r.robot_id, _row(r)) for r in results])
 
 
-def _individual(row: db.RobotRow, genome: robot.Genome | None = None) -> Individual:
+def individual_of(row: db.RobotRow, genome: robot.Genome | None = None) -> Individual:
     """The evaluated robot of ``row``; ``genome``, if given, is ``loads(row.genome)``."""
     if row.fitness is None:
         raise ValueError(f"robot {row.robot_id}: has no result yet")

@@ -41,7 +41,7 @@ from robofarm import db, robot
 from robofarm.bench.replay import speculation_projection
 from robofarm.concurrency import RunsAtOnce
 from robofarm.coordinator.config import RunConfig, build_config
-from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher
+from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher, SpareCounts
 from robofarm.coordinator.ordering import (
     DispatchOrder,
     Parent,
@@ -236,7 +236,7 @@ def measure_speculation(workers: int, config: RunConfig) -> dict[str, object]:
     """The same run driven twice on a real Ray of ``workers`` CPUs, without guesses and
     with (the coordinator's default): whole-run wall times and what the guesses came to."""
     walls: dict[bool, float] = {}
-    counts = None
+    counts = SpareCounts()
     for speculate in (False, True):
         with tempfile.TemporaryDirectory(prefix="robofarm-bench-guesses-") as tmp:
             engine = db.make_engine(f"sqlite:///{tmp}/farm.sqlite")
@@ -256,7 +256,6 @@ def measure_speculation(workers: int, config: RunConfig) -> dict[str, object]:
             finally:
                 farm.close()
                 engine.dispose()
-    assert counts is not None
     return {
         "workers": workers,
         "wall_s_without": round(walls[False], 2),

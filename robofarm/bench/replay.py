@@ -25,7 +25,7 @@ import itertools
 import statistics
 import tempfile
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 
 import numpy as np
@@ -36,7 +36,7 @@ from robofarm.coordinator.config import RunConfig, build_config
 from robofarm.coordinator.dispatch import LocalDispatcher
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
 from robofarm.coordinator.ordering import dispatch_order
-from robofarm.coordinator.runner import Coordinator, task_request
+from robofarm.coordinator.runner import Coordinator, individual_of, task_request
 from robofarm.coordinator.speculation import Speculator
 from robofarm.worker.task import TaskRequest
 
@@ -57,64 +57,47 @@ class FinishedRun:
 
 
 def read_run(session: Session, run_id: int) -> FinishedRun:
+    """A finished run, its robots and populations read back as the coordinator reads them
+    on a resume (``individual_of``), so that a guess made from them is compared with the
+    request the run really made."""
     run = db.get_run(session, run_id)
     if run is None or run.status != "finished":
         raise ValueError(f"run_id: {run_id} is not a finished run")
     config = RunConfig.model_validate(run.config)
     evolution = Evolution(config=config)
     stats = {s.generation: s for s in db.generation_stats(session, run_id)}
-    genomes: dict[int, robot.Genome] = {}
-    scores: dict[int, tuple[float, tuple[float, ...]]] = {}
+    evaluated: dict[int, Individual] = {}
     requests: dict[int, TaskRequest] = {}
     born = []
     for generation in range(run.generation + 1):
-        rows = db.robots_of_generation(session, run_id, generation)
         first = evolution.robot_id(generation, 0)
         robots = []
-        for row in rows:
-            genomes[row.robot_id] = robot.loads(row.genome)
-            scores[row.robot_id] = (float(row.fitness or 0.0), tuple(row.learned_params or ()))
+        for row in db.robots_of_generation(session, run_id, generation):
+            individual = individual_of(row)
+            evaluated[row.robot_id] = individual
             index = row.robot_id - first
             requests[row.robot_id] = task_request(
                 config, evolution, generation, index, row.robot_id, row.genome
             )
-            robots.append(
-                Individual(
-                    robot_id=row.robot_id,
-                    parent_id=row.parent_id,
-                    generation=generation,
-                    genome=genomes[row.robot_id],
-                )
-            )
+            robots.append(replace(individual, fitness=None, learned_params=None))
         born.append(tuple(robots))
-    states = []
-    for generation in range(run.generation + 1):
-        members = db.population(session, run_id, generation)
-        population = tuple(
-            Individual(
-                robot_id=m.robot_id,
-                parent_id=m.parent_id,
-                generation=m.generation,
-                genome=genomes[m.robot_id],
-                fitness=scores[m.robot_id][0],
-                learned_params=scores[m.robot_id][1],
-            )
-            for m in members
+    states = tuple(
+        EvolutionState(
+            generation=generation,
+            population=tuple(
+                evaluated[m.robot_id] for m in db.population(session, run_id, generation)
+            ),
+            best_so_far=stats[generation].best_so_far,
+            evaluations=config.evaluations_after(generation),
         )
-        states.append(
-            EvolutionState(
-                generation=generation,
-                population=population,
-                best_so_far=stats[generation].best_so_far,
-                evaluations=config.evaluations_after(generation),
-            )
-        )
+        for generation in range(run.generation + 1)
+    )
+    scores = {
+        rid: (i.fitness if i.fitness is not None else 0.0, i.learned_params or ())
+        for rid, i in evaluated.items()
+    }
     return FinishedRun(
-        evolution=evolution,
-        states=tuple(states),
-        born=tuple(born),
-        scores=scores,
-        requests=requests,
+        evolution=evolution, states=states, born=tuple(born), scores=scores, requests=requests
     )
 
 
