@@ -93,6 +93,18 @@ def release(session: Session, table: Leased, row_id: int, owner: str) -> bool:
     return _rowcount(session.execute(stmt)) == 1
 
 
+def cancelled_values(moment: datetime) -> dict[str, object]:
+    """What a cancel writes: the row ends ``cancelled`` at ``moment``, its lease dropped
+    (a whole study's runs get the same, ``db.studies``)."""
+    return {
+        "status": "cancelled",
+        "updated_at": moment,
+        "finished_at": moment,
+        "lease_owner": None,
+        "lease_expires_at": None,
+    }
+
+
 def cancel(session: Session, table: Leased, row_id: int, now: datetime | None = None) -> str | None:
     """Cancel unless ended; None, or the terminal status it already had. The holder's next
     ``renew`` fails and it cancels its tasks. Raises NotFoundError for no such row."""
@@ -100,13 +112,7 @@ def cancel(session: Session, table: Leased, row_id: int, now: datetime | None = 
     stmt = (
         update(table)
         .where(table.id == row_id, table.status.not_in(TERMINAL_RUN_STATUSES))
-        .values(
-            status="cancelled",
-            updated_at=moment,
-            finished_at=moment,
-            lease_owner=None,
-            lease_expires_at=None,
-        )
+        .values(cancelled_values(moment))
         .execution_options(synchronize_session=False)
     )
     if _rowcount(session.execute(stmt)) == 1:

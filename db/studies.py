@@ -15,6 +15,7 @@ from sqlalchemy import delete, func, insert, select, update
 from sqlalchemy.orm import Session
 
 from robofarm.db._checks import _int, _json_object, _text
+from robofarm.db._leases import cancelled_values
 from robofarm.db._sql import AnyRow, _rowcount
 from robofarm.db.errors import NotFoundError
 from robofarm.db.models import TERMINAL_RUN_STATUSES, GenerationStat, Run, Study
@@ -96,13 +97,7 @@ def cancel_study(session: Session, study_id: int) -> list[int]:
         session.execute(
             update(Run)
             .where(Run.id.in_(ids), Run.status.not_in(TERMINAL_RUN_STATUSES))
-            .values(
-                status="cancelled",
-                updated_at=now,
-                finished_at=now,
-                lease_owner=None,
-                lease_expires_at=None,
-            )
+            .values(cancelled_values(now))
             .execution_options(synchronize_session=False)
         )
     return ids
