@@ -24,10 +24,12 @@ RUN apt-get update \
     && rm -rf /var/lib/apt/lists/*
 
 WORKDIR /opt/robofarm
-# Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest.
-COPY pyproject.toml README.md ./
+# Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest;
+# exactly the locked versions (requirements.lock), so the image simulates as a venv made
+# from the lock does.
+COPY pyproject.toml README.md requirements.lock ./
 RUN mkdir robofarm && touch robofarm/__init__.py \
-    && pip install ".[render]" \
+    && pip install -c requirements.lock ".[render]" \
     && pip uninstall -y robofarm
 COPY robot ./robot
 COPY worker ./worker

@@ -36,7 +36,7 @@ def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -
         "pg_ctlcluster",
         "apt_install chromium",
         "apt_install docker-compose",
-        "pip install -q -e '.[dev]'",
+        "pip install -q -c requirements.lock -e '.[dev]'",
     ):
         assert needed in text, needed
     # The checks come last, in this order, after every set-up step.

@@ -94,7 +94,7 @@ def test_the_image_installs_egl_and_the_render_extra() -> None:
     for package in ("libegl1", "libgl1", "libgles2", "libegl-mesa0", "libgl1-mesa-dri"):
         assert f" {package}" in dockerfile, package
     assert "MUJOCO_GL=egl" in dockerfile
-    assert 'pip install ".[render]"' in dockerfile
+    assert 'pip install -c requirements.lock ".[render]"' in dockerfile
     assert "mujoco.Renderer(" in dockerfile  # the build checks that it draws
     extras = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
     render = extras["optional-dependencies"]["render"]
