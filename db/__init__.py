@@ -137,6 +137,7 @@ from robofarm.db.runs import (
     release_lease,
     renew_lease,
     set_run_status,
+    set_run_waiting,
 )
 from robofarm.db.studies import (
     NewStudyRun,
@@ -243,6 +244,7 @@ __all__ = [
     "set_diversity",
     "set_job_status",
     "set_run_status",
+    "set_run_waiting",
     "survived_generations",
     "with_retries",
     "write_generation",

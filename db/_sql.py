@@ -38,6 +38,7 @@ _ROBOT_COLUMNS: Final = (
     Robot.node,
     Robot.created_at,
     Robot.finished_at,
+    Robot.fingerprint,
 )
 
 T = TypeVar("T")

@@ -115,6 +115,11 @@ class Run(Base):
     # Deliberately not a foreign key (see revision 0003): a run outlives its study.
     study_id: Mapped[int | None] = mapped_column(Integer)
     condition: Mapped[str | None] = mapped_column(String(200))
+    # The software that simulates it (``worker.stack``; revision 0005): null before then.
+    stack: Mapped[dict[str, Any] | None] = mapped_column(ConfigJSON)
+    fingerprint: Mapped[str | None] = mapped_column(String(32))
+    waiting: Mapped[str | None] = mapped_column(Text)
+    """Why the run makes no progress now (no node has its physics); null while it does."""
 
 
 class Study(Base):
@@ -163,6 +168,8 @@ class Robot(Base):
     node: Mapped[str | None] = mapped_column(String(255))
     created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    fingerprint: Mapped[str | None] = mapped_column(String(32))
+    """The physics fingerprint of the node that evaluated it (null before revision 0005)."""
 
 
 class PopulationMember(Base):
@@ -258,6 +265,9 @@ class Job(Base):
     # Not foreign keys, as runs.study_id: a job's results outlive the runs it read.
     source_run_id: Mapped[int | None] = mapped_column(Integer)
     source_study_id: Mapped[int | None] = mapped_column(Integer)
+    stack: Mapped[dict[str, Any] | None] = mapped_column(ConfigJSON)
+    fingerprint: Mapped[str | None] = mapped_column(String(32))
+    waiting: Mapped[str | None] = mapped_column(Text)
 
 
 class JobTask(Base):
@@ -296,6 +306,7 @@ class JobTask(Base):
     wall_seconds: Mapped[float | None] = mapped_column(Double)
     node: Mapped[str | None] = mapped_column(String(255))
     finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
+    fingerprint: Mapped[str | None] = mapped_column(String(32))
 
 
 class JobSample(Base):

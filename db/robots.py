@@ -108,6 +108,7 @@ def _result_values(result: RobotResult, now: datetime) -> dict[str, Any]:
         "optimizer_seconds": _float("result.optimizer_seconds", result.optimizer_seconds),
         "wall_seconds": _float("result.wall_seconds", result.wall_seconds),
         "node": _optional_text("result.node", result.node, max_length=255),
+        "fingerprint": _optional_text("result.fingerprint", result.fingerprint, max_length=32),
         "finished_at": now,
     }
 

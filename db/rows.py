@@ -46,6 +46,11 @@ class RunRow:
     """The study the run belongs to (None: a run made on its own)."""
     condition: str | None = None
     """Its study's condition, the factor levels it runs (``learning_budget=30, ...``)."""
+    stack: dict[str, Any] | None = None
+    """The software recorded at creation (``worker.stack.Stack.as_dict``); None: unknown."""
+    fingerprint: str | None = None
+    waiting: str | None = None
+    """Why it makes no progress now, in one line (no node has its physics); None otherwise."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,6 +73,8 @@ class RobotRow:
     node: str | None
     created_at: datetime
     finished_at: datetime | None
+    fingerprint: str | None = None
+    """The physics fingerprint of the node that evaluated it; None: unknown."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -134,6 +141,7 @@ class RobotResult:
     failed: bool = False
     error: str | None = None
     sample_zeroed_by: Sequence[str | None] = ()
+    fingerprint: str | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -38,6 +38,7 @@ __all__ = [
     "release_lease",
     "renew_lease",
     "set_run_status",
+    "set_run_waiting",
 ]
 
 
@@ -58,6 +59,9 @@ _RUN_COLUMNS: Final = (
     Run.error,
     Run.study_id,
     Run.condition,
+    Run.stack,
+    Run.fingerprint,
+    Run.waiting,
 )
 
 
@@ -73,10 +77,14 @@ def create_run(
     name: str | None = None,
     study_id: int | None = None,
     condition: str | None = None,
+    stack: Mapping[str, Any] | None = None,
 ) -> int:
     """Insert a ``queued`` run and return its id (assigned by the database); a study's run
-    names its study and condition (``db.create_study`` makes them all at once)."""
+    names its study and condition (``db.create_study`` makes them all at once). ``stack``
+    is the software that will simulate it (``worker.stack.Stack.as_dict``, with its
+    ``fingerprint``); None records it as unknown (tests and benchmarks)."""
     values = {
+        **_stack_values(stack),
         "study_id": None if study_id is None else _int("study_id", study_id, minimum=1),
         "condition": _optional_text("condition", condition, max_length=200),
         "config": _json_object("config", config),
@@ -89,6 +97,26 @@ def create_run(
     now = utcnow()
     stmt = insert(Run).values(**values, created_at=now, updated_at=now).returning(Run.id)
     return int(session.execute(stmt).scalar_one())
+
+
+def _stack_values(stack: Mapping[str, Any] | None) -> dict[str, Any]:
+    if stack is None:
+        return {"stack": None, "fingerprint": None}
+    stored = _json_object("stack", stack)
+    fingerprint = stored.get("fingerprint")
+    if not isinstance(fingerprint, str) or not 0 < len(fingerprint) <= 32:
+        raise ValueError(
+            f"stack.fingerprint: expected a string of 1-32 characters, got {fingerprint!r}"
+        )
+    return {"stack": stored, "fingerprint": fingerprint}
+
+
+def set_run_waiting(session: Session, run_id: int, waiting: str | None) -> None:
+    """Say in one line why the run makes no progress now (None: it does again)."""
+    note = _optional_text("waiting", waiting)
+    session.execute(
+        update(Run).where(Run.id == run_id, Run.waiting.is_distinct_from(note)).values(waiting=note)
+    )
 
 
 def get_run(session: Session, run_id: int) -> RunRow | None:
@@ -206,7 +234,7 @@ def set_run_status(
         "updated_at": moment,
     }
     if value in TERMINAL_RUN_STATUSES:
-        values.update(finished_at=moment, lease_owner=None, lease_expires_at=None)
+        values.update(finished_at=moment, lease_owner=None, lease_expires_at=None, waiting=None)
     else:
         values["finished_at"] = None
     stmt = (

@@ -12,6 +12,14 @@ The filter is compiled on first use against the installed MuJoCo's own headers (
 structs it reads are that version's) and cached per MuJoCo version and source. It needs a C
 compiler once per machine; without one, or with ``ROBOFARM_NATIVE_COLLISION=0``, MuJoCo's
 own function stays in place and a warning says so.
+
+It calls into MuJoCo's own box-height-field code and reads that version's structs, so a
+MuJoCo release can change what it computes: on 4.2.0 it is not lossless (a trajectory's
+last bits differ). It is therefore active only on a MuJoCo version in ``CHECKED_MUJOCO``,
+the ones ``tests/worker/test_collision.py`` has checked bit for bit against stock MuJoCo
+(the locked one); on any other, MuJoCo's own function stays in place with a one-line
+warning. ``ROBOFARM_NATIVE_COLLISION=force`` puts it in place all the same, for checking
+it on a new version.
 """
 
 from __future__ import annotations
@@ -34,6 +42,8 @@ import mujoco
 ENV_SWITCH = "ROBOFARM_NATIVE_COLLISION"
 ENV_CACHE = "ROBOFARM_CACHE_DIR"
 SOURCE_NAME = "hfield_box.c"
+CHECKED_MUJOCO = frozenset({"4.0.1"})
+"""MuJoCo versions on which the filter is checked bit for bit lossless (the locked one)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -111,9 +121,32 @@ def build(target: Path) -> Path:
 
 
 def _switched_off() -> FilterStatus | None:
-    if os.environ.get(ENV_SWITCH, "1") == "0":
+    switch = os.environ.get(ENV_SWITCH, "1")
+    if switch == "0":
         return FilterStatus(False, f"switched off by {ENV_SWITCH}=0")
+    if switch != "force" and mujoco.__version__ not in CHECKED_MUJOCO:
+        checked = ", ".join(sorted(CHECKED_MUJOCO))
+        return FilterStatus(
+            False, f"not checked lossless on MuJoCo {mujoco.__version__} (checked: {checked})"
+        )
     return None
+
+
+_warned_unchecked = False
+
+
+def _warn_unchecked(status: FilterStatus) -> None:
+    """One line, once per process: the filter is off because this MuJoCo is unchecked."""
+    global _warned_unchecked
+    if _warned_unchecked or "not checked" not in status.reason:
+        return
+    _warned_unchecked = True
+    warnings.warn(
+        f"robofarm's native collision filter is off: {status.reason}; simulations use "
+        "MuJoCo's own height-field collision, about 1.5x slower",
+        NativeFilterWarning,
+        stacklevel=3,
+    )
 
 
 def install() -> FilterStatus:
@@ -124,6 +157,7 @@ def install() -> FilterStatus:
             return _ACTIVE
         off = _switched_off()
         if off is not None:
+            _warn_unchecked(off)
             return off
         if _failure is not None:
             return _failure

@@ -18,6 +18,7 @@ from robofarm.worker.learnable import learn_built
 from robofarm.worker.learning import LearningSettings
 from robofarm.worker.presets import get_preset
 from robofarm.worker.simulation import simulator_for
+from robofarm.worker.stack import OtherPhysicsError, current, current_fingerprint
 
 
 @dataclass(frozen=True, slots=True)
@@ -36,6 +37,10 @@ class TaskRequest:
     patience: int | None = None
     """Stop learning after this many samples in a row without a new best (a budget
     study: ``learning_budget`` is then the most samples). None spends the whole budget."""
+    fingerprint: str | None = None
+    """The physics fingerprint of the run or job (``worker.stack``): a node with another
+    refuses the task (``OtherPhysicsError``) rather than simulate other physics. None (runs
+    recorded before stacks were) is simulated anywhere, as it was."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -53,6 +58,8 @@ class TaskResult:
     failed: bool = False
     error: str | None = None
     sample_zeroed_by: tuple[str | None, ...] = ()
+    fingerprint: str | None = None
+    """The physics fingerprint of the node that produced this result."""
 
 
 def unsimulated_result(
@@ -74,6 +81,7 @@ def unsimulated_result(
         node=socket.gethostname(),
         failed=error is not None,
         error=error,
+        fingerprint=current_fingerprint(),
     )
 
 
@@ -103,7 +111,21 @@ def failed_result(request: TaskRequest, error: str, wall_seconds: float = 0.0) -
     return unsimulated_result(request, wall_seconds=wall_seconds, error=error)
 
 
+def check_physics(request: TaskRequest) -> None:
+    """Refuse a task whose run asks for other physics than this node's: raise
+    ``OtherPhysicsError`` naming both, before anything is simulated."""
+    here = current_fingerprint()
+    if request.fingerprint is not None and request.fingerprint != here:
+        mine = current(native_filter=False).physics_parts()
+        parts = ", ".join(f"{name} {version}" for name, version in mine.items())
+        raise OtherPhysicsError(
+            f"robot {request.robot_id}: its run's physics is {request.fingerprint}, this "
+            f"node's ({socket.gethostname()}) is {here} ({parts}); refused"
+        )
+
+
 def run_task(request: TaskRequest) -> TaskResult:
+    check_physics(request)
     started = time.perf_counter()
     try:
         genome = robot.loads(request.genome)
@@ -142,4 +164,5 @@ def run_task(request: TaskRequest) -> TaskResult:
         wall_seconds=time.perf_counter() - started,
         node=socket.gethostname(),
         sample_zeroed_by=tuple(zeroed) if len(zeroed) == len(result.samples) else (),
+        fingerprint=current_fingerprint(),
     )

@@ -26,9 +26,9 @@ def test_upgrade_keeps_old_runs_as_runs_of_no_study(blank_url: str) -> None:
         _to(engine, "0002")
         ids = _old_runs(engine, [{"physics": "paper"}, {"physics": "fast"}])
         _to(engine, "0003")
-        with db.session_factory(engine)() as session:
-            runs = [db.get_run(session, run_id) for run_id in ids]
-        assert [(r.study_id, r.condition) for r in runs if r is not None] == [(None, None)] * 2
+        with engine.connect() as conn:
+            rows = conn.exec_driver_sql("SELECT study_id, condition FROM runs").all()
+        assert [tuple(r) for r in rows] == [(None, None)] * 2
         assert "studies" in inspect(engine).get_table_names()
 
         _to(engine, "0002", down=True)

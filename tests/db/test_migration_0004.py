@@ -25,8 +25,9 @@ def test_upgrade_adds_job_tables_and_keeps_runs(blank_url: str) -> None:
         ids = _old_runs(engine, [{"physics": "paper"}])
         _to(engine, "0004")
         assert set(inspect(engine).get_table_names()) >= JOB_TABLES
-        with db.session_factory(engine)() as session:
-            assert db.get_run(session, ids[0]) is not None
+        with engine.connect() as conn:
+            kept = conn.exec_driver_sql("SELECT id FROM runs").scalars().all()
+        assert kept == ids
 
         _to(engine, "0003", down=True)
         assert JOB_TABLES.isdisjoint(inspect(engine).get_table_names())
