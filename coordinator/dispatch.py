@@ -6,16 +6,26 @@ each one the moment it arrives, and determinism never depends on that order.
 
 from __future__ import annotations
 
+import logging
 import os
 import signal
 import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 from robofarm.coordinator.errors import FarmError
+from robofarm.coordinator.physics import PhysicsGate, no_match, node_resources, task_resources
 from robofarm.coordinator.rayenv import apply_cluster_env
+from robofarm.worker.stack import OtherPhysicsError, current
 from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
+
+log = logging.getLogger(__name__)
+
+
+class _Refused(Exception):
+    """A node refused a task: its physics is not the run's (``OtherPhysicsError``)."""
 
 
 class Dispatcher(Protocol):
@@ -238,13 +248,17 @@ class RayDispatcher:
             address = address or os.environ.get("RAY_ADDRESS") or None
             runtime_env = {"env_vars": SINGLE_THREAD_ENV}
             if address is None:
-                # Embedded: a local Ray of this machine's (or num_cpus) CPUs, on loopback.
+                # Embedded: a local Ray of this machine's (or num_cpus) CPUs, on loopback,
+                # advertising this machine's physics as a node of a farm does.
+                here = current(native_filter=False)
                 ray.init(
                     runtime_env=runtime_env,
                     log_to_driver=False,
                     configure_logging=False,
                     include_dashboard=False,
                     num_cpus=num_cpus,
+                    resources=node_resources(here.fingerprint),
+                    labels=here.labels(),
                     _node_ip_address="127.0.0.1",
                 )
             else:
@@ -278,6 +292,10 @@ class RayDispatcher:
         self._spare_done: dict[int, tuple[TaskRequest, TaskResult]] = {}
         """Finished guesses, request and result by robot id, until asked for."""
         self.spare_counts = SpareCounts()
+        self._gate: PhysicsGate | None = None
+        self._blocked: str | None = None
+        """The gate's last note: why no node matches the run's physics (None: some does)."""
+        self._looked = -1e9
 
     def sibling(self) -> RayDispatcher:
         """A dispatcher for another run on the same cluster, sharing this one's CPU budget.
@@ -299,10 +317,14 @@ class RayDispatcher:
         *,
         stop: threading.Event | None = None,
         spare: Spare | None = None,
+        gate: PhysicsGate | None = None,
     ) -> Iterator[TaskResult]:
         """The results of ``requests`` as they complete. With ``spare``, CPUs left idle
         once every request is out are given guesses (``SpareDispatcher``), still running
-        when this returns; a later call gets a guess's result for a request equal to it."""
+        when this returns; a later call gets a guess's result for a request equal to it.
+        With ``gate`` (the run's physics), nothing is sent while no node of the farm has
+        it: the gate is told why, once, and told None when a node that has it joins."""
+        self._gate = gate
         ready, queue = self._adopt(requests)
         yield from ready
         queue.reverse()
@@ -340,9 +362,14 @@ class RayDispatcher:
             if stop is not None and stop.is_set():
                 self.cancel()  # a cancelled run frees the farm's CPUs at once
                 return
-            for _ in range(self.slots.take(len(queue))):
-                request = queue.pop()
-                self._pending[self._remote.remote(request)] = request
+            if queue and self._no_node_matches():
+                if not self._pending:
+                    (stop or threading.Event()).wait(self._wait_timeout)
+                    continue
+            else:
+                for _ in range(self.slots.take(len(queue))):
+                    request = queue.pop()
+                    self._pending[self._submit(request)] = request
             if self._spare:
                 self._give_way(self.slots.reclaim(len(self._spare)))
             if not queue and spare is not None:
@@ -358,9 +385,42 @@ class RayDispatcher:
                     continue
                 request = self._pending.pop(ref)
                 self.slots.give(1)
-                result = self._result(ref, request)
+                try:
+                    result = self._result(ref, request)
+                except _Refused as refused:
+                    queue.append(request)  # nothing of it recorded; sent again
+                    self._say(str(refused))
+                    (stop or threading.Event()).wait(self._wait_timeout)
+                    continue
                 if result is not None:
                     yield result
+
+    def _submit(self, request: TaskRequest) -> Any:
+        if request.fingerprint is None:
+            return self._remote.remote(request)
+        return self._remote.options(resources=task_resources(request.fingerprint)).remote(request)
+
+    def _no_node_matches(self) -> bool:
+        """Whether no live node has the run's physics (looked up at most every 2 s)."""
+        if self._gate is None:
+            return False
+        now = time.monotonic()
+        if now - self._looked >= 2.0:
+            self._looked = now
+            self._say(no_match(self._gate, self._ray.nodes()))  # type: ignore[no-untyped-call]
+        return self._blocked is not None
+
+    def _say(self, note: str | None) -> None:
+        """Tell the gate (and the log) why the run waits, each change once."""
+        if note == self._blocked:
+            return
+        self._blocked = note
+        if note is not None:
+            log.warning("%s", note)
+        elif self._gate is not None:
+            log.info("a node with the run's physics %s is there again", self._gate.fingerprint)
+        if self._gate is not None:
+            self._gate.note(note)
 
     def _fill(self, spare: Spare) -> None:
         """Every free CPU slot given a guess, as far as there are guesses."""
@@ -370,7 +430,7 @@ class RayDispatcher:
         guesses = list(spare(free))[:free]
         self.slots.give_spare(free - len(guesses))
         for request in guesses:
-            self._spare[self._remote.remote(request)] = request
+            self._spare[self._submit(request)] = request
         self.spare_counts.started += len(guesses)
 
     def _give_way(self, count: int) -> None:
@@ -384,7 +444,10 @@ class RayDispatcher:
     def _keep_guess(self, ref: Any) -> None:
         request = self._spare.pop(ref)
         self.slots.give_spare(1)
-        result = self._result(ref, request)
+        try:
+            result = self._result(ref, request)
+        except _Refused:
+            return  # a refused guess is only a guess not made
         if result is not None:
             self._spare_done[request.robot_id] = (request, result)
 
@@ -393,6 +456,8 @@ class RayDispatcher:
         try:
             result: TaskResult = ray.get(ref)
         except ray.exceptions.RayTaskError as error:
+            if isinstance(error.cause, OtherPhysicsError):
+                raise _Refused(f"waiting: a node refused the task: {error.cause}") from None
             return failed_result(request, f"task raised: {error.cause!r}")
         except ray.exceptions.TaskCancelledError:
             return None

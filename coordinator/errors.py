@@ -22,3 +22,8 @@ class RunFailed(LeaseError):
 
 class FarmError(RuntimeError):
     """The Ray cluster cannot be joined (unreachable, or it refused our token)."""
+
+
+class OtherPhysics(LeaseError):
+    """The run was recorded under another physics than the one that would evaluate it here
+    (``worker.stack``): nothing is evaluated, the run stays as it was."""

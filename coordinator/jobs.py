@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import logging
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import partial
 from typing import TypeVar
@@ -22,10 +22,12 @@ from typing import TypeVar
 from sqlalchemy.orm import Session
 
 from robofarm import db
-from robofarm.coordinator.dispatch import Dispatcher
+from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
+from robofarm.coordinator.physics import PhysicsGate
 from robofarm.coordinator.runner import Heartbeat, _row, default_owner
-from robofarm.worker.task import TaskRequest
+from robofarm.worker.stack import Stack
+from robofarm.worker.task import TaskRequest, TaskResult
 
 __all__ = ["JobCoordinator", "JobStatus", "task_requests"]
 
@@ -60,6 +62,7 @@ def task_requests(job: db.JobRow, tasks: list[db.JobTaskRow]) -> list[TaskReques
             seed=task.seed,
             x0=task.x0,
             patience=None if patience is None else int(patience),
+            fingerprint=job.fingerprint,
         )
         for task in tasks
     ]
@@ -150,7 +153,7 @@ class JobCoordinator:
         progress = self._progress(job.id)
         self._report(job.id, progress)
         done, failed, evaluations = progress.done, progress.failed, progress.evaluations
-        for result in self.dispatcher.run(task_requests(job, pending), stop=heartbeat.halt):
+        for result in self._dispatch(job, task_requests(job, pending), heartbeat.halt):
             pair = [(result.robot_id, _row(result))]
             # Written once whoever holds the job now: idempotent.
             self._tx(partial(db.record_job_results, job_id=job.id, results=pair))
@@ -171,6 +174,24 @@ class JobCoordinator:
             )
         if heartbeat.halt.is_set():
             self._stop_for(job.id, lost=heartbeat.lost.is_set())
+
+    def _dispatch(
+        self, job: db.JobRow, requests: list[TaskRequest], halt: threading.Event
+    ) -> Iterator[TaskResult]:
+        """On a farm, the job's tasks go only to nodes with its physics (as a run's)."""
+        if not isinstance(self.dispatcher, RayDispatcher) or job.stack is None:
+            return self.dispatcher.run(requests, stop=halt)
+        job_id = job.id
+
+        def note(waiting: str | None) -> None:
+            self._tx(lambda s: db.set_job_waiting(s, job_id, waiting))
+
+        gate = PhysicsGate(
+            fingerprint=str(job.fingerprint),
+            parts=Stack.from_dict(job.stack).physics_parts(),
+            note=note,
+        )
+        return self.dispatcher.run(requests, stop=halt, gate=gate)
 
     def _stop_for(self, job_id: int, *, lost: bool) -> None:
         job = self._tx(lambda s: db.get_job(s, job_id))

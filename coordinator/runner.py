@@ -28,8 +28,14 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from robofarm import db, robot
 from robofarm.coordinator.config import RunConfig
-from robofarm.coordinator.dispatch import Dispatcher, SpareDispatcher
-from robofarm.coordinator.errors import CoordinatorStopped, LeaseError, RunCancelled, RunFailed
+from robofarm.coordinator.dispatch import Dispatcher, RayDispatcher, SpareDispatcher
+from robofarm.coordinator.errors import (
+    CoordinatorStopped,
+    LeaseError,
+    OtherPhysics,
+    RunCancelled,
+    RunFailed,
+)
 from robofarm.coordinator.evolution import Evolution, EvolutionState, Individual
 from robofarm.coordinator.ordering import (
     DISPATCH_ORDERS,
@@ -39,8 +45,10 @@ from robofarm.coordinator.ordering import (
     dispatch_order,
     predicted_seconds,
 )
+from robofarm.coordinator.physics import PhysicsGate
 from robofarm.coordinator.population_diversity import Diversity, population_diversity
 from robofarm.coordinator.speculation import Speculator
+from robofarm.worker.stack import Stack, current, differences_of
 from robofarm.worker.task import TaskRequest, TaskResult
 
 
@@ -175,6 +183,9 @@ class Coordinator:
         self._diversity_pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="diversity")
         self._diversity: dict[int, Diversity] = {}
         self._generation_started = time.perf_counter()
+        self._fingerprint: str | None = None
+        """The physics of the run being driven (None: recorded before stacks were)."""
+        self._gate: PhysicsGate | None = None
 
     # -- database helpers: each call is one short transaction, retried when transient --
     def _tx(self, fn: Callable[[Session], T]) -> T:
@@ -207,6 +218,7 @@ class Coordinator:
         except (ValidationError, ValueError) as error:
             self._fail(run_id, f"its config does not read back: {_first_line(error)}")
         try:
+            self._physics_of(run_id, row)
             with Heartbeat(partial(self._renew, run_id), self.lease_ttl, self.stop) as heartbeat:
                 state = self._drive(run_id, evolution, heartbeat)
                 # Let the background diversity finish first, so that only generations a
@@ -220,6 +232,32 @@ class Coordinator:
             self._diversity_pool.shutdown(wait=True)
             self._tx(lambda s: db.release_lease(s, run_id, self.owner))
         return state
+
+    def _physics_of(self, run_id: int, row: db.RunRow) -> None:
+        """The run's physics for its tasks: a farm sends them to matching nodes only
+        (``coordinator.physics``); evaluating here, this process must match it."""
+        self._fingerprint = row.fingerprint
+        self._gate = None
+        if row.fingerprint is None or row.stack is None:
+            return  # recorded before stacks: evaluated anywhere, as it always was
+        stack = Stack.from_dict(row.stack)
+        if isinstance(self.dispatcher, RayDispatcher):
+
+            def note(waiting: str | None) -> None:
+                self._tx(lambda s: db.set_run_waiting(s, run_id, waiting))
+
+            self._gate = PhysicsGate(
+                fingerprint=row.fingerprint, parts=stack.physics_parts(), note=note
+            )
+            return
+        here = current(native_filter=False)
+        if here.fingerprint != row.fingerprint:
+            changed = ", ".join(differences_of(stack, here))
+            raise OtherPhysics(
+                f"run {run_id}: recorded under physics {row.fingerprint}, this machine's is "
+                f"{here.fingerprint} (run -> here: {changed}); evaluate it on a farm node "
+                "installed from the run's lock, nothing was evaluated"
+            )
 
     def _renew(self, run_id: int) -> bool:
         with self.sessions() as session:
@@ -301,7 +339,15 @@ class Coordinator:
             run_id, [r for r in rows if r.status == "pending"], individuals, state
         )
         requests = [
-            task_request(config, evolution, generation, index_of[r.robot_id], r.robot_id, r.genome)
+            task_request(
+                config,
+                evolution,
+                generation,
+                index_of[r.robot_id],
+                r.robot_id,
+                r.genome,
+                fingerprint=self._fingerprint,
+            )
             for r in pending
         ]
         # The best so far includes this generation's robots recorded before a resume.
@@ -359,7 +405,15 @@ class Coordinator:
 
         def request_for(child: Individual, index: int) -> TaskRequest:
             genome = robot.dumps(child.genome)
-            return task_request(config, evolution, generation + 1, index, child.robot_id, genome)
+            return task_request(
+                config,
+                evolution,
+                generation + 1,
+                index,
+                child.robot_id,
+                genome,
+                fingerprint=self._fingerprint,
+            )
 
         speculator = Speculator(
             evolution=evolution, before=state, robots=individuals, request_for=request_for
@@ -375,6 +429,9 @@ class Coordinator:
         halt: threading.Event,
         speculator: Speculator | None,
     ) -> Iterator[TaskResult]:
+        if isinstance(self.dispatcher, RayDispatcher):
+            spare = speculator.guesses if speculator is not None else None
+            return self.dispatcher.run(requests, stop=halt, spare=spare, gate=self._gate)
         if speculator is not None and isinstance(self.dispatcher, SpareDispatcher):
             return self.dispatcher.run(requests, stop=halt, spare=speculator.guesses)
         return self.dispatcher.run(requests, stop=halt)
@@ -578,9 +635,13 @@ def task_request(
     index: int,
     robot_id: int,
     genome: str,
+    *,
+    fingerprint: str | None = None,
 ) -> TaskRequest:
-    """The task of robot ``index`` of ``generation``: its seeds come from its place alone."""
+    """The task of robot ``index`` of ``generation``: its seeds come from its place alone;
+    ``fingerprint`` is the run's physics, which only a matching node evaluates."""
     return TaskRequest(
+        fingerprint=fingerprint,
         robot_id=robot_id,
         genome=genome,
         physics=config.physics,
@@ -635,4 +696,5 @@ def _row(result: TaskResult) -> db.RobotResult:
         failed=result.failed,
         error=result.error,
         sample_zeroed_by=list(result.sample_zeroed_by),
+        fingerprint=result.fingerprint,
     )

@@ -77,6 +77,7 @@ from robofarm.db.jobs import (
     renew_job_lease,
     seconds_per_evaluation,
     set_job_status,
+    set_job_waiting,
 )
 from robofarm.db.migration import current_revision, head_revision, migrate
 from robofarm.db.models import (
@@ -243,6 +244,7 @@ __all__ = [
     "session_factory",
     "set_diversity",
     "set_job_status",
+    "set_job_waiting",
     "set_run_status",
     "set_run_waiting",
     "survived_generations",

@@ -115,3 +115,15 @@ def _genome(name: str, value: object) -> str:
     except ValueError as error:
         raise ValueError(f"{name}: not valid JSON ({error})") from None
     return text
+
+
+def _stack_values(stack: Mapping[str, Any] | None) -> dict[str, Any]:
+    if stack is None:
+        return {"stack": None, "fingerprint": None}
+    stored = _json_object("stack", stack)
+    fingerprint = stored.get("fingerprint")
+    if not isinstance(fingerprint, str) or not 0 < len(fingerprint) <= 32:
+        raise ValueError(
+            f"stack.fingerprint: expected a string of 1-32 characters, got {fingerprint!r}"
+        )
+    return {"stack": stored, "fingerprint": fingerprint}

@@ -44,6 +44,11 @@ class JobRow:
     error: str | None
     source_run_id: int | None
     source_study_id: int | None
+    stack: dict[str, Any] | None = None
+    """The software recorded at creation (``worker.stack``); None: unknown."""
+    fingerprint: str | None = None
+    waiting: str | None = None
+    """Why it makes no progress now, in one line (no node has its physics); None otherwise."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,6 +74,8 @@ class JobTaskRow:
     wall_seconds: float | None
     node: str | None
     finished_at: datetime | None
+    fingerprint: str | None = None
+    """The physics fingerprint of the node that evaluated it; None: unknown."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

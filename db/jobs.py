@@ -27,6 +27,7 @@ from robofarm.db._checks import (
     _optional_text,
     _owner,
     _run_status,
+    _stack_values,
 )
 from robofarm.db._sql import AnyRow, _rowcount, _utc
 from robofarm.db.errors import NotFoundError
@@ -54,6 +55,7 @@ __all__ = [
     "renew_job_lease",
     "seconds_per_evaluation",
     "set_job_status",
+    "set_job_waiting",
 ]
 
 _JOB_COLUMNS: Final = tuple(getattr(Job, name) for name in JobRow.__slots__)
@@ -107,6 +109,7 @@ def create_job(
     name: str | None = None,
     source_run_id: int | None = None,
     source_study_id: int | None = None,
+    stack: Mapping[str, Any] | None = None,
 ) -> int:
     """Insert a ``queued`` job and every task (``pending``) in the caller's transaction;
     returns the job's id. Task ``idx`` values must be 0 .. len(tasks) - 1, each once: a
@@ -127,6 +130,7 @@ def create_job(
         if source_study_id is None
         else _int("source_study_id", source_study_id, minimum=1, bits=32),
         "status": "queued",
+        **_stack_values(stack),
     }
     rows = [_task_values(0, i, task) for i, task in enumerate(tasks)]
     if sorted(row["idx"] for row in rows) != list(range(len(rows))):
@@ -254,6 +258,14 @@ def expire_job_lease(session: Session, job_id: int, owner: str) -> bool:
         .execution_options(synchronize_session=False)
     )
     return _rowcount(session.execute(stmt)) == 1
+
+
+def set_job_waiting(session: Session, job_id: int, waiting: str | None) -> None:
+    """Say in one line why the job makes no progress now (None: it does again)."""
+    note = _optional_text("waiting", waiting)
+    session.execute(
+        update(Job).where(Job.id == job_id, Job.waiting.is_distinct_from(note)).values(waiting=note)
+    )
 
 
 def set_job_status(session: Session, job_id: int, status: str, *, error: str | None = None) -> None:

@@ -20,6 +20,7 @@ from robofarm.db._checks import (
     _now,
     _optional_text,
     _run_status,
+    _stack_values,
 )
 from robofarm.db._sql import AnyRow, _rowcount, _utc
 from robofarm.db.errors import NotFoundError
@@ -97,18 +98,6 @@ def create_run(
     now = utcnow()
     stmt = insert(Run).values(**values, created_at=now, updated_at=now).returning(Run.id)
     return int(session.execute(stmt).scalar_one())
-
-
-def _stack_values(stack: Mapping[str, Any] | None) -> dict[str, Any]:
-    if stack is None:
-        return {"stack": None, "fingerprint": None}
-    stored = _json_object("stack", stack)
-    fingerprint = stored.get("fingerprint")
-    if not isinstance(fingerprint, str) or not 0 < len(fingerprint) <= 32:
-        raise ValueError(
-            f"stack.fingerprint: expected a string of 1-32 characters, got {fingerprint!r}"
-        )
-    return {"stack": stored, "fingerprint": fingerprint}
 
 
 def set_run_waiting(session: Session, run_id: int, waiting: str | None) -> None:

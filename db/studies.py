@@ -50,10 +50,16 @@ def _study_row(row: AnyRow) -> StudyRow:
 
 
 def create_study(
-    session: Session, *, name: str, design: Mapping[str, Any], runs: Sequence[NewStudyRun]
+    session: Session,
+    *,
+    name: str,
+    design: Mapping[str, Any],
+    runs: Sequence[NewStudyRun],
+    stack: Mapping[str, Any] | None = None,
 ) -> tuple[int, list[int]]:
     """Insert a study and its ``queued`` runs; returns the study's id and the runs' ids in
-    ``runs`` order. Each run is named ``{name} seed {seed}`` (its condition has a column)."""
+    ``runs`` order. Each run is named ``{name} seed {seed}`` (its condition has a column)
+    and records ``stack``, the software that will simulate it (``db.create_run``)."""
     if not runs:
         raise ValueError("runs: a study needs at least one run")
     values = {"name": _text("name", name, max_length=200), "design": _json_object("design", design)}
@@ -67,6 +73,7 @@ def create_study(
             name=f"{name} seed {run.seed}"[:200],
             study_id=study_id,
             condition=run.condition,
+            stack=stack,
         )
         for run in runs
     ]

@@ -29,6 +29,7 @@ from robofarm.coordinator.config import RunConfig
 from robofarm.coordinator.seeds import job_learning_seed, job_task_generator
 from robofarm.posthoc import MAX_SAMPLES, cpu_hours
 from robofarm.worker.presets import PRESETS
+from robofarm.worker.stack import current
 
 __all__ = [
     "GROUPS",
@@ -277,6 +278,7 @@ def create_budget(sessions: db.SessionFactory, plan: BudgetPlan) -> int:
             tasks=plan.tasks,
             name=plan.name,
             source_run_id=plan.source_run_id,
+            stack=current().as_dict(),
         )
         session.commit()
     return job_id

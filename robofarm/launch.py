@@ -63,10 +63,15 @@ def make_config(
 
 def create_run(sessions: SessionFactory, *, config: RunConfig, name: str | None) -> int:
     from robofarm import db
+    from robofarm.worker.stack import current
 
     with sessions() as session:
         run_id = db.create_run(
-            session, config=config.model_dump(mode="json"), seed=config.seed, name=name
+            session,
+            config=config.model_dump(mode="json"),
+            seed=config.seed,
+            name=name,
+            stack=current().as_dict(),  # the software that will simulate it
         )
         session.commit()
     return run_id

@@ -23,6 +23,7 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.coordinator.config import RunConfig
 from robofarm.coordinator.seeds import job_learning_seed
+from robofarm.worker.stack import current
 
 __all__ = [
     "MAX_SAMPLES",
@@ -250,6 +251,7 @@ def write_posthoc(session: Session, plan: PosthocPlan) -> int:
         name=plan.name,
         source_run_id=plan.run_ids[0] if single else None,
         source_study_id=plan.study,
+        stack=current().as_dict(),
     )
 
 

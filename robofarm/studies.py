@@ -16,6 +16,7 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.coordinator.config import RunConfig
 from robofarm.study import StudyDesign, design_of
+from robofarm.worker.stack import current
 
 __all__ = [
     "ConditionProgress",
@@ -40,7 +41,13 @@ def create_study(sessions: db.SessionFactory, design: StudyDesign) -> tuple[int,
         for run in design.runs()
     ]
     with sessions() as session:
-        ids = db.create_study(session, name=design.name, design=design.to_json(), runs=runs)
+        ids = db.create_study(
+            session,
+            name=design.name,
+            design=design.to_json(),
+            runs=runs,
+            stack=current().as_dict(),
+        )
         session.commit()
     return ids
 

@@ -46,7 +46,9 @@ def test_every_declared_package_is_pinned_within_its_range() -> None:
         if requirement.marker is not None and not requirement.marker.evaluate(environment):
             continue
         name = canonicalize_name(requirement.name)
-        assert name in pins, f"{name}: in pyproject.toml but not in requirements.lock; run scripts/lock"
+        assert name in pins, (
+            f"{name}: in pyproject.toml but not in requirements.lock; run scripts/lock"
+        )
         assert requirement.specifier.contains(pins[name], prereleases=True), (
             f"{name}: requirements.lock has {pins[name]}, pyproject.toml asks {requirement}; "
             "run scripts/lock"

@@ -24,7 +24,7 @@ def test_upgrade_keeps_old_runs_as_runs_of_no_study(blank_url: str) -> None:
     engine = db.make_engine(blank_url)
     try:
         _to(engine, "0002")
-        ids = _old_runs(engine, [{"physics": "paper"}, {"physics": "fast"}])
+        _old_runs(engine, [{"physics": "paper"}, {"physics": "fast"}])
         _to(engine, "0003")
         with engine.connect() as conn:
             rows = conn.exec_driver_sql("SELECT study_id, condition FROM runs").all()
