@@ -9,6 +9,7 @@ coordinator) once Ray is up.
 
 from __future__ import annotations
 
+import json
 import os
 import secrets
 import shutil
@@ -22,7 +23,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from types import FrameType
 
+from robofarm.coordinator.physics import node_resources
 from robofarm.coordinator.rayenv import apply_cluster_env
+from robofarm.worker.stack import current
 
 TOKEN_ENV = "RAY_AUTH_TOKEN"
 TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
@@ -124,6 +127,12 @@ def ray_start_argv(
     temp_dir: str | None,
 ) -> list[str]:
     argv = [ray_executable(), "start", "--block", "--disable-usage-stats"]
+    # This machine's physics, as a custom resource (a run's tasks ask for it, so Ray places
+    # them only here if it is theirs) and as labels (what a coordinator names when no node
+    # has a run's physics): coordinator.physics.
+    here = current(native_filter=False)
+    argv.append(f"--resources={json.dumps(node_resources(here.fingerprint))}")
+    argv.append("--labels=" + ",".join(f"{k}={v}" for k, v in here.labels().items()))
     if head:
         argv += ["--head", f"--port={port}", "--include-dashboard=false"]
     else:

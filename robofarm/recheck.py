@@ -19,6 +19,7 @@ from tqdm import tqdm
 from robofarm import db, robot
 from robofarm.worker.presets import PhysicsPreset, get_preset
 from robofarm.worker.simulation import evaluate_genome
+from robofarm.worker.stack import UNKNOWN, Stack, current, current_fingerprint, differences_of
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,6 +62,7 @@ def recheck(
         best = db.best_robots(session, run_id, limit=top)
     if not best:
         raise ValueError(f"run {run_id}: no evaluated robot yet")
+    physics_note = _physics_note(run)
     duration = float(run.config["duration"])
     terrain = str(run.config.get("terrain", "rough"))
     own = get_preset(str(run.config["physics"])).with_duration(duration).with_terrain(terrain)
@@ -105,11 +107,32 @@ def recheck(
         "duration_s": duration,
         "robots": [{**asdict(c), "reproduced": c.reproduced} for c in checks],
         "all_reproduced": all(c.reproduced for c in checks),
+        "run_physics": run.fingerprint or UNKNOWN,
+        "this_physics": current_fingerprint(),
+        "other_physics": physics_note,
         "spearman_recorded_vs_reference": None if rho is None else round(rho, 4),
         "median_ratio_reference_to_recorded": round(float(np.median(ratios)), 4)
         if ratios
         else None,
     }
+
+
+def _physics_note(run: db.RunRow) -> str | None:
+    """None when the run was recorded under this machine's physics; else what differs
+    (or that its stack is unknown): then a difference is other physics, not a failure."""
+    if run.stack is None or run.fingerprint is None:
+        return (
+            "the run's stack is unknown (recorded before robofarm stored stacks); "
+            "a difference may be other physics"
+        )
+    here = current(native_filter=False)
+    if here.fingerprint == run.fingerprint:
+        return None
+    changed = ", ".join(differences_of(Stack.from_dict(run.stack), here))
+    return (
+        f"recorded under physics {run.fingerprint}, this machine's is {here.fingerprint} "
+        f"(run -> here: {changed})"
+    )
 
 
 def _trial(genome: robot.Genome, preset: PhysicsPreset, tick: Callable[[int], object]) -> float:
@@ -134,10 +157,15 @@ def recheck_text(report: dict[str, object]) -> str:
             f"{r['rank']:>4}  {r['robot_id']:>6}  {r['generation']:>5}  {r['recorded']:>9.4f}  "
             f"{r['again']:>11.4f}  {r['reference']:>9.4f}  {r['reference_rank']:>8}{mark}"
         )
-    lines.append(
-        "recorded fitness reproduced: "
-        + ("yes, every robot" if report["all_reproduced"] else "NO: the simulator has changed")
-    )
+    other = report.get("other_physics")
+    if report["all_reproduced"]:
+        lines.append("recorded fitness reproduced: yes, every robot")
+    elif other and "unknown" not in str(other):
+        lines.append(f"recorded fitness reproduced: other physics, not expected to: {other}")
+    elif other:
+        lines.append(f"recorded fitness reproduced: NO, but {other}")
+    else:
+        lines.append("recorded fitness reproduced: NO: the simulator has changed")
     rho = report["spearman_recorded_vs_reference"]
     if rho is not None:
         lines.append(f"rank correlation, recorded vs {report['reference']}: {rho:.3f}")

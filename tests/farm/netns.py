@@ -328,6 +328,27 @@ print(json.dumps(alive))
 """
 
 
+_PHYSICS_ARGS = """
+import json
+from robofarm.coordinator.physics import node_resources
+from robofarm.worker.stack import current
+here = current(native_filter=False)
+print(json.dumps(node_resources(here.fingerprint)))
+print(",".join(f"{k}={v}" for k, v in here.labels().items()))
+"""
+
+
+def physics_args(venv_bin: Path) -> list[str]:
+    """What ``robofarm node`` adds to ``ray start``: the physics of the virtualenv's stack as
+    a custom resource and as labels (``coordinator.physics``), asked of that virtualenv."""
+    out = subprocess.run(
+        [str(venv_bin / "python"), "-c", _PHYSICS_ARGS],
+        capture_output=True, text=True, timeout=120, check=True,
+    )  # fmt: skip
+    resources, labels = out.stdout.strip().splitlines()[-2:]
+    return [f"--resources={resources}", f"--labels={labels}"]
+
+
 @dataclass
 class RayNode:
     host: Host
@@ -408,7 +429,11 @@ class RayCluster:
     # -- nodes --
 
     def _start(
-        self, role: str, args: list[str], env: dict[str, str | None] | None = None
+        self,
+        role: str,
+        args: list[str],
+        env: dict[str, str | None] | None = None,
+        venv_bin: Path = VENV_BIN,
     ) -> RayNode:
         host = self.network.add_host(role)
         if "head" in self.nodes and not self.network.ping(host, self.head.host):
@@ -417,7 +442,7 @@ class RayCluster:
         temp_dir.mkdir()
         log = self.workdir / f"{role}.log"
         argv = [
-            RAY, "start", "--block",
+            str(venv_bin / "ray"), "start", "--block", *physics_args(venv_bin),
             f"--node-ip-address={host.address}",
             f"--num-cpus={self.num_cpus}",
             f"--temp-dir={temp_dir}",
@@ -435,13 +460,17 @@ class RayCluster:
             time.sleep(0.1)
         return node
 
-    def start(self) -> RayNode:
+    def start(self, *, venv_bin: Path = VENV_BIN) -> RayNode:
         """The head node (GCS, no dashboard) on a new host ``head``."""
-        return self._start("head", ["--head", f"--port={self.port}", "--include-dashboard=false"])
+        head = ["--head", f"--port={self.port}", "--include-dashboard=false"]
+        return self._start("head", head, None, venv_bin)
 
-    def add_node(self, role: str, *, env: dict[str, str | None] | None = None) -> RayNode:
-        """A worker node on a new host ``role`` that joins the head over the bridge."""
-        return self._start(role, [f"--address={self.address}"], env)
+    def add_node(
+        self, role: str, *, env: dict[str, str | None] | None = None, venv_bin: Path = VENV_BIN
+    ) -> RayNode:
+        """A worker node on a new host ``role`` that joins the head over the bridge, run from
+        the virtualenv whose ``bin`` is ``venv_bin`` (its physics: ``physics_args``)."""
+        return self._start(role, [f"--address={self.address}"], env, venv_bin)
 
     def kill_node(self, role: str) -> None:
         """SIGKILL the node's process group, then anything else left on its host."""
