@@ -169,3 +169,22 @@ def test_resume_under_other_physics_is_refused_naming_each_package(
     assert "mujoco 4.0.1 -> 4.0.0" in message and "recorded under physics" in message
     assert "Traceback" not in out.stderr
     assert _run(url, int(run_id)).generation == -1  # nothing evaluated
+
+
+def test_recheck_under_other_physics_says_so_instead_of_failing(
+    tmp_path: Path, other_bin: Path
+) -> None:
+    url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
+    tiny = [*SETS[:-2], "--set=generations=1", "--set=duration=1"]
+    argv = [sys.executable, "-m", "robofarm", "run", "--local", "--seed", "2", "--db", url, *tiny]
+    subprocess.run(argv, capture_output=True, text=True, timeout=300, check=True)
+    recheck = [str(other_bin / "robofarm"), "recheck", "1", "--top", "2", "--db", url]
+    report = subprocess.run(
+        [*recheck, "--json"], capture_output=True, text=True, timeout=300, check=True
+    )  # fmt: skip
+    other = json_tail(report.stdout)["other_physics"]
+    assert other is not None and "mujoco 4.0.1 -> 4.0.0" in other
+    text = subprocess.run(recheck, capture_output=True, text=True, timeout=300, check=True).stdout
+    assert "NO: the simulator has changed" not in text
+    if not json_tail(report.stdout)["all_reproduced"]:
+        assert "other physics, not expected to" in text
