@@ -457,7 +457,7 @@ class RayDispatcher:
             result: TaskResult = ray.get(ref)
         except ray.exceptions.RayTaskError as error:
             if isinstance(error.cause, OtherPhysicsError):
-                raise _Refused(f"waiting: a node refused the task: {error.cause}") from None
+                raise _Refused(f"a node refused the task: {error.cause}") from None
             return failed_result(request, f"task raised: {error.cause!r}")
         except ray.exceptions.TaskCancelledError:
             return None

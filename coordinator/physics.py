@@ -64,6 +64,6 @@ def no_match(gate: PhysicsGate, nodes: Iterable[Mapping[str, Any]]) -> str | Non
         described.append(f"{where}: {', '.join(changed) or 'same parts, other fingerprint'}")
     farm = "; ".join(described) or "no live node"
     return (
-        f"waiting: no node of the farm has this run's physics {gate.fingerprint} "
+        f"no node of the farm has this run's physics {gate.fingerprint} "
         f"(run -> node: {farm}); start a node installed from requirements.lock"
     )
