@@ -10,7 +10,7 @@ before jobs: a job's tasks are one batch, a run's are its next generation.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable, Collection
+from collections.abc import Callable, Collection, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,6 +31,8 @@ class Work:
     tasks: int
     claiming: str
     """The line logged when it is claimed."""
+    fingerprint: str | None = None
+    """Its physics (None: recorded before stacks were, evaluated anywhere)."""
 
     @property
     def key(self) -> tuple[str, int]:
@@ -50,6 +52,7 @@ def claimable_work(sessions: db.SessionFactory, run_ids: Collection[int] | None)
             id=r.id,
             tasks=tasks_per_generation(r.config),
             claiming=f"run {r.id}: claiming ({r.status}, generation {r.generation})",
+            fingerprint=r.fingerprint,
         )
         for r in runs
     ]
@@ -62,9 +65,32 @@ def claimable_work(sessions: db.SessionFactory, run_ids: Collection[int] | None)
                 id=job.id,
                 tasks=left,
                 claiming=f"job {job.id}: claiming ({job.status}, {left} of {p.tasks} tasks left)",
+                fingerprint=job.fingerprint,
             )
         )
     return work
+
+
+def evaluable_here(
+    work: Sequence[Work],
+    fingerprint: str,
+    skipped: set[tuple[str, int]],
+    log: Callable[[str], None],
+) -> list[Work]:
+    """The work a coordinator that evaluates in its own process can take: of its own
+    physics, or recorded before stacks were. The rest is left for a farm node with its
+    physics (claiming it here would only fail, again and again), said once each."""
+    taken = []
+    for item in work:
+        if item.fingerprint is None or item.fingerprint == fingerprint:
+            taken.append(item)
+        elif item.key not in skipped:
+            skipped.add(item.key)
+            log(
+                f"{item.kind} {item.id}: recorded under physics {item.fingerprint}, this "
+                f"process evaluates under {fingerprint}: left for a farm node with its physics"
+            )
+    return taken
 
 
 class JobLog:
