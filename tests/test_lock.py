@@ -83,3 +83,12 @@ def test_this_environment_was_installed_from_the_lock() -> None:
         if canonicalize_name(installed) != canonicalize_name(version):
             differing[name] = (installed, version)
     assert not differing, f"installed (this venv, the lock): {differing}; run tests/run"
+
+
+def test_the_native_filter_is_checked_on_the_locked_mujoco() -> None:
+    """The filter is on only for MuJoCo versions its bit-for-bit tests ran on; the locked
+    one must be among them (tests/worker/test_collision.py checks it on this install)."""
+    from robofarm.worker import collision
+
+    assert _lock()["mujoco"] in collision.CHECKED_MUJOCO
+    assert collision.install().active, collision.status().reason
