@@ -55,6 +55,8 @@ RUN_COLUMNS: Final = (
     "study_id",
     "study",
     "condition",
+    "fingerprint",
+    "stack",
     "generation",
     "evaluations",
     "created_at",
