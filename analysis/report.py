@@ -38,7 +38,7 @@ from robofarm.analysis.posthoc import (
     table1_markdown,
 )
 from robofarm.analysis.stats import evaluation_grid
-from robofarm.analysis.summary import summary_markdown
+from robofarm.analysis.summary import Stacks, summary_markdown
 from robofarm.analysis.table import generations_csv
 
 __all__ = [
@@ -87,6 +87,7 @@ def build_report(
     band: BandKind = "std",
     posthoc: Mapping[int, PosthocRun] | None = None,
     budget: BudgetStudy | None = None,
+    stacks: Stacks | None = None,
 ) -> tuple[tuple[Condition, ...], dict[str, str | bytes]]:
     """The conditions and every file's text, by file name: a pure function of the
     dataset, so the same database gives byte-identical files. Runs are grouped by ``by``
@@ -94,11 +95,12 @@ def build_report(
     Where runs have finished post-hoc jobs (``posthoc``), the summary ends with the
     paper's Table 1 and ``posthoc.csv`` holds its runs; with a finished budget study
     (``budget``), the summary states its samples to 50 % and 90 % and ``budget.*`` draws
-    its figure."""
+    its figure. With ``stacks`` (each run's recorded stack, by id) the summary names the
+    physics stacks that simulated the runs and says where a condition mixes them."""
     conditions = group_conditions(dataset.runs, by=by if by is not None else dataset.factors)
     grid = evaluation_grid(dataset.runs)
     table = posthoc_table(conditions, posthoc or {})
-    summary = summary_markdown(dataset, conditions)
+    summary = summary_markdown(dataset, conditions, stacks=stacks)
     if table:
         summary = summary.rstrip("\n") + "\n\n" + table1_markdown(table).rstrip("\n") + "\n"
     if budget is not None:
@@ -167,6 +169,7 @@ def write_report(
         band=band,
         posthoc=_posthoc(url, [run.id for run in dataset.runs]),
         budget=_budget(url),
+        stacks=_stacks(url, [run.id for run in dataset.runs]),
     )
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
@@ -209,6 +212,19 @@ def _posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, Posthoc
     engine = db.make_engine(url)
     try:
         return load_posthoc(db.session_factory(engine), run_ids)
+    finally:
+        engine.dispose()
+
+
+def _stacks(url: str | URL | None, run_ids: Sequence[int]) -> Stacks:
+    """Each run's recorded stack (None: recorded before runs stored one)."""
+    from robofarm import db
+
+    wanted = set(run_ids)
+    engine = db.make_engine(url)
+    try:
+        with db.session_factory(engine)() as session:
+            return {run.id: run.stack for run in db.list_runs(session) if run.id in wanted}
     finally:
         engine.dispose()
 

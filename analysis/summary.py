@@ -9,8 +9,8 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Sequence
-from typing import Final
+from collections.abc import Mapping, Sequence
+from typing import Any, Final
 
 import numpy as np
 
@@ -19,8 +19,9 @@ from robofarm.analysis.conditions import Condition, format_value, shared_config
 from robofarm.analysis.figures import FIGURES
 from robofarm.analysis.load import Dataset, RunData, format_run_ids
 from robofarm.analysis.stats import Estimate, mean_ci
+from robofarm.worker.stack import UNKNOWN, describe
 
-__all__ = ["METRIC_NAMES", "summary_markdown"]
+__all__ = ["METRIC_NAMES", "Stacks", "summary_markdown"]
 
 METRIC_NAMES: Final = {
     "best_so_far": "best fitness so far",
@@ -124,6 +125,84 @@ def _header(dataset: Dataset, conditions: Sequence[Condition]) -> list[str]:
             f"{'is' if one else 'are'} left out."
         )
         lines.append("")
+    return lines
+
+
+Stacks = Mapping[int, Mapping[str, Any] | None]
+"""Each run's recorded stack (``worker.stack.Stack.as_dict``) by run id; None: unknown."""
+
+
+def _fingerprint_of(stacks: Stacks, run_id: int) -> str:
+    stack = stacks.get(run_id)
+    fingerprint = stack.get("fingerprint") if stack else None
+    return str(fingerprint) if fingerprint else UNKNOWN
+
+
+def _shown_fingerprint(fingerprint: str) -> str:
+    return fingerprint if fingerprint == UNKNOWN else f"`{fingerprint}`"
+
+
+def _by_fingerprint(stacks: Stacks, run_ids: Sequence[int]) -> dict[str, list[int]]:
+    """The run ids under each fingerprint, in order of their first run."""
+    groups: dict[str, list[int]] = {}
+    for run_id in sorted(run_ids):
+        groups.setdefault(_fingerprint_of(stacks, run_id), []).append(run_id)
+    return groups
+
+
+def _runs_under(groups: Mapping[str, Sequence[int]]) -> str:
+    return "; ".join(
+        f"{'run' if len(ids) == 1 else 'runs'} {_ids(ids)} "
+        + ("with no recorded stack (unknown)" if f == UNKNOWN else f"under `{f}`")
+        for f, ids in groups.items()
+    )
+
+
+def _physics(conditions: Sequence[Condition], stacks: Stacks) -> list[str]:
+    """Which physics stacks simulated the runs, how many runs each, and a warning for each
+    condition whose runs were not all simulated by one (or conditions that differ in it)."""
+    run_ids = [run_id for c in conditions for run_id in c.run_ids]
+    groups = _by_fingerprint(stacks, run_ids)
+    lines = [
+        "## Physics",
+        "",
+        "The software that simulated the runs, recorded by each run when it was created "
+        "(`robofarm runs` lists every run's): a trial's numbers, and the gaits that grow out "
+        "of them, are reproducible only under the same physics fingerprint (robofarm's "
+        "release, Python's minor version, the physics packages' versions, the platform); "
+        "unknown is a run recorded before runs stored their stack.",
+        "",
+        "| physics | stack | runs |",
+        "| --- | --- | --- |",
+    ]
+    for fingerprint, ids in groups.items():
+        line = "not recorded" if fingerprint == UNKNOWN else describe(stacks.get(ids[0]))
+        lines.append(
+            f"| {_shown_fingerprint(fingerprint)} | {_cell(line)} | {len(ids)} ({_ids(ids)}) |"
+        )
+    lines.append("")
+    mixed = False
+    for c in conditions:
+        within = _by_fingerprint(stacks, c.run_ids)
+        if len(within) > 1:
+            mixed = True
+            lines += [
+                f"**Mixed physics:** the runs of {_cell(c.label)} were not all simulated by "
+                f"the same physics ({_runs_under(within)}): its mean and spread may mix runs "
+                "whose numbers differ for that reason alone.",
+                "",
+            ]
+    if not mixed and len(groups) > 1:
+        each = "; ".join(
+            f"{_cell(c.label)} under {_shown_fingerprint(_fingerprint_of(stacks, c.run_ids[0]))}"
+            for c in conditions
+        )
+        lines += [
+            "**Physics differs between conditions:** each condition's runs share one "
+            f"physics, but not every condition the same ({each}): a difference between "
+            "them may be the physics's, not the conditions'.",
+            "",
+        ]
     return lines
 
 
@@ -255,12 +334,17 @@ def _data(conditions: Sequence[Condition]) -> list[str]:
     ]
 
 
-def summary_markdown(dataset: Dataset, conditions: Sequence[Condition]) -> str:
-    """The Markdown text of ``summary.md``."""
+def summary_markdown(
+    dataset: Dataset, conditions: Sequence[Condition], *, stacks: Stacks | None = None
+) -> str:
+    """The Markdown text of ``summary.md``; with ``stacks`` (each run's recorded stack, by
+    id) it names the physics that simulated the runs and says where a condition mixes
+    physics stacks."""
     if not conditions:
         raise ValueError("conditions: need at least one condition")
     lines = [
         *_header(dataset, conditions),
+        *(_physics(conditions, stacks) if stacks is not None else []),
         *_conditions_table(conditions),
         *_comparisons(conditions),
         *_figures(),

@@ -9,7 +9,9 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, JsonValue, StrictInt
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, StrictInt, field_validator
+
+from robofarm.worker.stack import UNKNOWN
 
 RunStatus = Literal["queued", "running", "finished", "failed", "cancelled"]
 """``db.RUN_STATUSES`` as a type, so that ``?status=`` is validated and documented (a test
@@ -73,10 +75,34 @@ class RunPublic(BaseModel):
 
 
 class RunDetail(RunPublic):
-    """A run with its whole validated config (every default filled in)."""
+    """A run with its whole validated config (every default filled in), and the software
+    that simulates it."""
 
     config: dict[str, Any]
     error: str | None
+    stack: dict[str, Any] | None = Field(
+        None,
+        description="the software that simulates the run, recorded when it was created: "
+        "robofarm's version and git revision, Python's, the physics packages' (mujoco, "
+        "numpy, scipy, scikit-learn, scikit-optimize), whether the native collision filter "
+        "is active, the platform, and their fingerprint; null for a run recorded before "
+        "stacks were",
+    )
+    fingerprint: str = Field(
+        UNKNOWN,
+        description="the fingerprint of the run's physics stack: only nodes with the same "
+        "one evaluate its robots; unknown for a run recorded before stacks were",
+    )
+    waiting: str | None = Field(
+        None,
+        description="why the run makes no progress now, in one line (e.g. no node of the "
+        "farm has its physics); null when nothing holds it up",
+    )
+
+    @field_validator("fingerprint", mode="before")
+    @classmethod
+    def _unknown_fingerprint(cls, value: object) -> object:
+        return UNKNOWN if value is None else value
 
 
 class RunProgress(RunDetail):

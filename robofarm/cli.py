@@ -366,8 +366,32 @@ def cmd_resume(args: argparse.Namespace) -> int:
         return 0
     if run.status in db.TERMINAL_RUN_STATUSES:
         raise UsageError(f"run {run.id}: is {run.status}, nothing to resume")
+    _refuse_other_physics(run)
     _await_lease(sessions, run, args)
     return _drive_and_report(sessions, run.id, args)
+
+
+def _refuse_other_physics(run: RunRow) -> None:
+    """A run is continued only under the physics it was recorded with. There is no
+    override: a run whose generations were simulated by two physics is a result of
+    neither, and same seed, same database would no longer hold. A run recorded before
+    stacks were stored (unknown) is resumed as before."""
+    from robofarm.worker.stack import Stack, current, differences_of
+
+    if run.stack is None or run.fingerprint is None:
+        return
+    here = current(native_filter=False)
+    if here.fingerprint == run.fingerprint:
+        return
+    recorded = Stack.from_dict(run.stack)
+    changed = "; ".join(differences_of(recorded, here))
+    revision = f" at revision {recorded.revision}" if recorded.revision else ""
+    raise UsageError(
+        f"run {run.id}: recorded under physics {run.fingerprint}, this machine's is "
+        f"{here.fingerprint} (run -> here: {changed}); resume it where robofarm is installed "
+        f"with the run's versions (pip install -c requirements.lock{revision}), or start a "
+        "new run: a run continued under other physics would mix two"
+    )
 
 
 def _await_lease(sessions: SessionFactory, run: RunRow, args: argparse.Namespace) -> None:
@@ -554,9 +578,12 @@ def cmd_node(args: argparse.Namespace) -> int:
 def cmd_runs(args: argparse.Namespace) -> int:
     sessions = _sessions(args.db, create=False)
     from robofarm.dbname import db_option
-    from robofarm.runs import runs_table
+    from robofarm.runs import runs_json, runs_table
 
-    print(runs_table(sessions, db_option=db_option(args.db)))
+    if args.json:
+        _print_json(runs_json(sessions))
+    else:
+        print(runs_table(sessions, db_option=db_option(args.db)))
     return 0
 
 
@@ -813,6 +840,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     runs = sub.add_parser("runs", help="list the runs in the database")
     _add_db(runs)
+    runs.add_argument(
+        "--json",
+        action="store_true",
+        help="print a JSON list of the runs, each with its stack, fingerprint and waiting note",
+    )
     runs.set_defaults(func=cmd_runs)
 
     check = sub.add_parser(

@@ -25,6 +25,7 @@ from robofarm.api.schemas import (
     RunStatus,
 )
 from robofarm.api.validation import run_config
+from robofarm.worker.stack import current
 
 router = APIRouter(prefix="/runs", tags=["runs"])
 
@@ -42,7 +43,11 @@ def launch_run(body: RunCreate, session: SessionDep, request: Request) -> RunDet
     config = run_config(body, limits=request.app.state.settings.limits)
     request.app.state.rate_limiter.hit(request.client.host if request.client else "unknown")
     run_id = db.create_run(
-        session, config=config.model_dump(mode="json"), seed=config.seed, name=body.name
+        session,
+        config=config.model_dump(mode="json"),
+        seed=config.seed,
+        name=body.name,
+        stack=current().as_dict(),
     )
     session.commit()
     return RunDetail.model_validate(run_or_404(session, run_id), from_attributes=True)

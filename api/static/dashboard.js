@@ -87,6 +87,19 @@ function renderRuns(runs) {
   $("runs-empty").hidden = runs.length > 0;
 }
 
+const PHYSICS_PACKAGES = ["mujoco", "numpy", "scipy", "scikit-learn", "scikit-optimize"];
+
+/** A stored stack in one line, as `robofarm.worker.stack.describe` writes it: "mujoco 4.0.1,
+ * numpy 2.4.6, ..., robofarm 0.1.0 (physics 3f...)"; "unknown" for a run recorded before
+ * runs recorded their stacks. */
+function describeStack(stack) {
+  if (!stack || Object.keys(stack).length === 0) return "unknown";
+  const packages = stack.packages ?? {};
+  const listed = PHYSICS_PACKAGES.map((name) => `${name} ${packages[name] ?? "?"}`).join(", ");
+  return `${listed}, python ${stack.python ?? "?"}, ${stack.platform ?? "?"}, `
+    + `robofarm ${stack.robofarm ?? "?"} (physics ${stack.fingerprint ?? "?"})`;
+}
+
 function facts(p) {
   const c = p.config;
   const budget = c.generations !== null ? `${c.generations} generations`
@@ -103,6 +116,7 @@ function facts(p) {
     ["diversity", p.diversity === null ? "–"
       : `zss ${p.diversity.toFixed(2)}, paper ${paperTed} (gen ${p.diversity_generation})`],
     [`gen ${p.current_generation} robots`, current], ["coordinator", p.coordinator],
+    ["fingerprint", p.fingerprint ?? "unknown"],
     ["created", new Date(p.created_at).toLocaleString()], ["error", p.error],
   ].filter(([, v]) => v !== null && v !== undefined);
 }
@@ -156,6 +170,11 @@ async function renderDetail() {
   $("cancel-run").hidden = !ACTIVE.has(p.status);
   $("detail-facts").replaceChildren(...facts(p).map(([k, v]) =>
     el("div", {}, el("dt", {}, k), el("dd", { "data-fact": k }, String(v)))));
+  // Why the run makes no progress now (no node has its physics), and the software that
+  // simulates it: the same physics is what makes its numbers reproducible.
+  $("detail-waiting").hidden = !p.waiting;
+  $("detail-waiting").textContent = p.waiting ? `Waiting: ${p.waiting}` : "";
+  $("detail-stack").textContent = describeStack(p.stack);
   const key = [id, p.status, p.generation, p.live_evaluations, p.diversity_generation].join(":");
   if (key === state.detailKey) return; // nothing new: keep what is drawn
   const [gens, best] = await Promise.all(

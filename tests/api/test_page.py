@@ -706,6 +706,51 @@ def test_a_studys_view_draws_each_conditions_mean_and_spread(live: Live, watched
     watched.check()
 
 
+@pytest.mark.browser
+def test_the_run_panel_shows_the_physics_stack_and_why_a_run_waits(
+    live: Live, watched: Watched
+) -> None:
+    """A run recorded with a stack shows its fingerprint and the stack's line (as
+    ``worker.stack.describe`` writes it) and, while it waits, why; one recorded without a
+    stack (before runs stored theirs) shows unknown and no waiting note."""
+    from playwright.sync_api import expect
+
+    from robofarm.coordinator.config import build_config
+    from robofarm.worker import stack
+
+    recorded = stack.current(native_filter=False).as_dict()
+    note = "no node of the farm has physics 0123456789abcdef (mujoco 4.0.1)"
+    config = build_config(preset="quick", overrides={**TINY, "seed": 9}).model_dump(mode="json")
+    with live.sessions() as session:
+        stacked = db.create_run(session, config=config, seed=9, name="stacked", stack=recorded)
+        db.set_run_waiting(session, stacked, note)
+        old = db.create_run(session, config=config, seed=9, name="recorded before stacks")
+        session.commit()
+    try:
+        page = watched.page
+        page.goto(f"{live.base}/?refresh=0")
+        _select(page, stacked)
+        expect(page.locator('[data-fact="fingerprint"]')).to_have_text(recorded["fingerprint"])
+        expect(page.get_by_test_id("detail-stack")).to_have_text(stack.describe(recorded))
+        expect(page.get_by_test_id("detail-stack")).to_contain_text(
+            f"mujoco {recorded['packages']['mujoco']}, numpy {recorded['packages']['numpy']}"
+        )
+        expect(page.get_by_test_id("detail-waiting")).to_be_visible()
+        expect(page.get_by_test_id("detail-waiting")).to_have_text(f"Waiting: {note}")
+
+        _select(page, old)
+        assert live.get(f"/runs/{old}")["fingerprint"] == "unknown"
+        expect(page.locator('[data-fact="fingerprint"]')).to_have_text("unknown")
+        expect(page.get_by_test_id("detail-stack")).to_have_text("unknown")
+        expect(page.get_by_test_id("detail-waiting")).to_be_hidden()
+        width = page.evaluate("() => document.documentElement.scrollWidth")
+        assert width <= 1400  # the long stack line wraps: no horizontal scrolling
+        watched.check()
+    finally:
+        for run_id in (stacked, old):
+            assert live.post(f"/runs/{run_id}/cancel").status_code == 200
+
+
 # ---- the API's docs pages, offline ------------------------------------------------
 
 
