@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.coordinator.config import RunConfig
 from robofarm.study import StudyDesign, design_of
-from robofarm.worker.stack import current
+from robofarm.worker.stack import current_without_mujoco
 
 __all__ = [
     "ConditionProgress",
@@ -46,7 +46,7 @@ def create_study(sessions: db.SessionFactory, design: StudyDesign) -> tuple[int,
             name=design.name,
             design=design.to_json(),
             runs=runs,
-            stack=current().as_dict(),
+            stack=current_without_mujoco().as_dict(),
         )
         session.commit()
     return ids

@@ -39,11 +39,11 @@ from pathlib import Path
 
 import mujoco
 
+from robofarm.worker.stack import CHECKED_MUJOCO
+
 ENV_SWITCH = "ROBOFARM_NATIVE_COLLISION"
 ENV_CACHE = "ROBOFARM_CACHE_DIR"
 SOURCE_NAME = "hfield_box.c"
-CHECKED_MUJOCO = frozenset({"4.0.1"})
-"""MuJoCo versions on which the filter is checked bit for bit lossless (the locked one)."""
 
 
 @dataclass(frozen=True, slots=True)

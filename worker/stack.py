@@ -198,6 +198,11 @@ def _fixed_parts() -> tuple[str, str | None, str, tuple[tuple[str, str], ...], s
     )
 
 
+CHECKED_MUJOCO = frozenset({"4.0.1"})
+"""MuJoCo versions on which the native collision filter is checked bit for bit lossless
+(the locked one): elsewhere ``worker.collision`` leaves it off."""
+
+
 def current(*, native_filter: bool | None = None) -> Stack:
     """This process's stack. ``native_filter`` None: put the filter in place (as the first
     simulation would) and record whether it is active."""
@@ -214,6 +219,25 @@ def current(*, native_filter: bool | None = None) -> Stack:
         native_filter=native_filter,
         platform=where,
     )
+
+
+def current_without_mujoco() -> Stack:
+    """This process's stack without importing MuJoCo, for a process that only queues runs
+    (``robofarm study create``, ``POST /studies``: rows, no simulator). The filter is
+    recorded as it will be here: on when MuJoCo's version is a checked one and a C
+    compiler is found (``worker.collision``; ``ROBOFARM_NATIVE_COLLISION`` as there)."""
+    import os
+    import shutil
+
+    switch = os.environ.get("ROBOFARM_NATIVE_COLLISION", "")
+    if switch == "0":
+        active = False
+    elif switch == "force":
+        active = True
+    else:
+        checked = _version("mujoco") in CHECKED_MUJOCO
+        active = checked and any(shutil.which(cc) for cc in ("cc", "gcc", "clang"))
+    return current(native_filter=active)
 
 
 @functools.cache

@@ -18,7 +18,7 @@ from robofarm.api.deps import MAX_ID, SessionDep
 from robofarm.api.study_schemas import ConditionPublic, StudyCreate, StudyPublic, StudyRunPublic
 from robofarm.studies import StudyProgress, study_progress
 from robofarm.study import StudyDesign, StudyError, parse_design, study_preset
-from robofarm.worker.stack import current
+from robofarm.worker.stack import current_without_mujoco
 
 router = APIRouter(prefix="/studies", tags=["studies"])
 
@@ -94,7 +94,7 @@ def create_study(body: StudyCreate, session: SessionDep) -> StudyPublic:
         name=design.name,
         design=design.to_json(),
         runs=runs,
-        stack=current().as_dict(),
+        stack=current_without_mujoco().as_dict(),
     )
     session.commit()
     return _public(study_progress(session, _study_or_404(session, study_id)))

@@ -196,7 +196,8 @@ def test_a_guess_gives_its_cpu_to_another_runs_robot_at_once() -> None:
     first = RayDispatcher(num_cpus=2)
     other = first.sibling()
     try:
-        own = replace(_task(1, seed=1), duration=4.0)  # keeps the first run's loop going
+        own = replace(_task(1, seed=1), duration=120.0)  # keeps the first run's loop going: a
+        # guess gives way only while its run's dispatcher loops (between its calls it holds on)
         guess = replace(_task(2, seed=2), duration=300.0)  # would hold its CPU for minutes
         results: list[TaskResult] = []
         runner = threading.Thread(
