@@ -1,29 +1,24 @@
 # One image for every robofarm container: the Ray head (API + coordinator) and the workers.
-# Build: docker compose build   (or: docker build -t robofarm:0.1.0 .)
-FROM python:3.11-slim
+# Build: scripts/images (it picks the base: python:3.11-slim where a registry answers, else a
+# Debian bookworm base it makes from Debian's archive), or by hand:
+#   docker build --build-arg BASE=python:3.11-slim -t robofarm:0.1.0 .
+# Either base is Debian bookworm with Python 3.11, so the image has the physics fingerprint of
+# a venv made from requirements.lock (robofarm.worker.stack).
+ARG BASE=python:3.11-slim
 
-ENV PYTHONUNBUFFERED=1 \
-    PIP_NO_CACHE_DIR=1 \
-    PIP_DISABLE_PIP_VERSION_CHECK=1 \
-    # One thread per task: each Ray task is one CPU (robofarm sets this per task as well).
-    OMP_NUM_THREADS=1 \
-    OPENBLAS_NUM_THREADS=1 \
-    MKL_NUM_THREADS=1 \
-    # The native collision filter (worker/collision.py), compiled into the image below.
-    ROBOFARM_CACHE_DIR=/opt/robofarm/cache \
-    # Pictures and videos of robots, headless: MuJoCo's renderer on Mesa's EGL (CPU).
-    MUJOCO_GL=egl
-
-# A C compiler for the native height-field collision filter: without it simulations give
-# the same results about 1.5x slower (worker/collision.py). EGL and Mesa's software driver
-# for `robofarm render` and the API's image.png and video.mp4 (worker/render.py), and
-# OSMesa, the fallback with MUJOCO_GL=osmesa where EGL cannot start.
+# --- build: the venv from the lock, and the native collision filter compiled -------------
+FROM ${BASE} AS build
+ENV PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1 ROBOFARM_CACHE_DIR=/opt/robofarm/cache
+# A C compiler and headers, for the filter (worker/collision.py) only: the final stage has
+# neither, it ships the compiled filter instead.
 RUN apt-get update \
     && apt-get install -y --no-install-recommends gcc libc6-dev \
-       libegl1 libgl1 libopengl0 libgles2 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
     && rm -rf /var/lib/apt/lists/*
-
-WORKDIR /opt/robofarm
+# A venv, the same path in both stages (it is copied whole): Debian's Python refuses
+# system-wide pip, and the venv keeps the image's packages apart from the base's.
+RUN python3 -m venv /opt/venv
+ENV PATH=/opt/venv/bin:$PATH
+WORKDIR /opt/robofarm/src
 # Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest;
 # exactly the locked versions (requirements.lock), so the image simulates as a venv made
 # from the lock does.
@@ -39,9 +34,40 @@ COPY api ./api
 COPY analysis ./analysis
 # robofarm/ holds the import namespace: symbolic links to the folders above (robofarm.db is db/).
 COPY robofarm ./robofarm
-RUN pip install --no-deps . && rm -rf /opt/robofarm/build \
-    && python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)" \
-    && python -c "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 32, 32).render(); print('EGL renders')"
+RUN pip install --no-deps . \
+    && python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)"
+# What a farm never runs, left out of the copy below: Ray's Java jar and the dashboard's
+# source maps, and nothing else (the rest is what robofarm imports).
+RUN site=/opt/venv/lib/python3.11/site-packages \
+    && rm -rf "$site/ray/jars" \
+    && find "$site/ray/dashboard" -name '*.map' -delete
+
+# --- the image: the venv and the compiled filter on the bare base -------------------------
+FROM ${BASE}
+ENV PYTHONUNBUFFERED=1 \
+    PIP_NO_CACHE_DIR=1 \
+    PIP_DISABLE_PIP_VERSION_CHECK=1 \
+    PATH=/opt/venv/bin:$PATH \
+    # One thread per task: each Ray task is one CPU (robofarm sets this per task as well).
+    OMP_NUM_THREADS=1 \
+    OPENBLAS_NUM_THREADS=1 \
+    MKL_NUM_THREADS=1 \
+    # The native collision filter (worker/collision.py), compiled in the build stage.
+    ROBOFARM_CACHE_DIR=/opt/robofarm/cache \
+    # Pictures and videos of robots, headless: MuJoCo's renderer on Mesa's EGL (CPU).
+    MUJOCO_GL=egl
+# EGL and Mesa's software driver for `robofarm render` and the API's image.png and video.mp4
+# (worker/render.py), and OSMesa, the fallback with MUJOCO_GL=osmesa where EGL cannot start.
+RUN apt-get update \
+    && apt-get install -y --no-install-recommends \
+       libegl1 libgl1 libopengl0 libgles2 libegl-mesa0 libgl1-mesa-dri libosmesa6 \
+    && rm -rf /var/lib/apt/lists/* /var/cache/debconf/*-old /var/log/apt /var/log/dpkg.log
+COPY --from=build /opt/venv /opt/venv
+COPY --from=build /opt/robofarm/cache /opt/robofarm/cache
+# The filter loads without a compiler, and MuJoCo's renderer draws: the build fails otherwise.
+RUN python -c "from robofarm.worker import collision; s = collision.install(); print(s); raise SystemExit(0 if s.active else 1)" \
+    && python -c "import mujoco; mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 32, 32).render(); print('EGL renders')" \
+    && ! command -v gcc
 
 # Ray keeps its sessions and logs under /tmp/ray; runs and their SQLite files (if any) in /data.
 RUN useradd --create-home --uid 1000 robofarm && mkdir /data && chown robofarm /data

@@ -1,23 +1,32 @@
 # robofarm on Docker Compose: PostgreSQL, a Ray head that runs the REST API and the
 # coordinator, and Ray workers. docs/cluster.md explains every part; in short:
 #
+#   eval "$(scripts/images)"                      # the images (upstream bases or Debian's)
 #   mkdir -p secrets
 #   openssl rand -hex 32 > secrets/ray_token      # Ray's token auth: every node and client
 #   openssl rand -hex 24 > secrets/pg_password    # PostgreSQL's password
 #   openssl rand -hex 32 > secrets/api_token      # the REST API's bearer token (changes)
-#   docker compose up -d --build --scale ray-worker=4
+#   docker-compose up -d --scale ray-worker=2
 #   curl -s localhost:8000/health
 #
-# The API and PostgreSQL are published on the host's loopback only; Ray's ports are not
-# published at all (workers reach the head over the compose network). To add machines
-# outside this compose network, see "Adding machines" in docs/cluster.md.
+# The API and PostgreSQL are published on the host's loopback only, on ports
+# ROBOFARM_API_PORT (8000) and ROBOFARM_POSTGRES_PORT (5432) of the environment; Ray's ports
+# are not published at all (workers reach the head over the compose network). To add
+# machines outside this compose network, see "Adding machines" in docs/cluster.md.
 
 x-robofarm: &robofarm
   image: robofarm:0.1.0
-  build: .
+  build:
+    context: .
+    # The base: python:3.11-slim, or the Debian one scripts/images makes (it sets this).
+    args:
+      BASE: ${ROBOFARM_BASE_IMAGE:-python:3.11-slim}
+    network: host
   init: true
-  # Ray's object store lives in /dev/shm; Docker's default of 64 MB would push it to disk.
-  shm_size: "2gb"
+  # Ray's object store lives in /dev/shm, and only if it fits there: Ray sizes it at 30 % of
+  # the host's memory but never below 10 GB of /dev/shm, else it falls back to disk in /tmp
+  # (slow). So the store is sized explicitly, below /dev/shm (docs/cluster.md).
+  shm_size: ${ROBOFARM_SHM_SIZE:-2gb}
   secrets:
     - ray_token
     - pg_password
@@ -27,6 +36,8 @@ x-robofarm: &robofarm
     RAY_AUTH_MODE: token
     RAY_AUTH_TOKEN_PATH: /run/secrets/ray_token
     RAY_USAGE_STATS_ENABLED: "0"
+    # The object store's size in bytes: at most 95 % of shm_size, or Ray takes /tmp instead.
+    RAY_DEFAULT_OBJECT_STORE_MAX_MEMORY_BYTES: ${ROBOFARM_OBJECT_STORE_BYTES:-1000000000}
     # A cut link is noticed in ~30 s, not gRPC's default 300 s + 120 s (coordinator/rayenv.py).
     RAY_grpc_keepalive_time_ms: "10000"
     RAY_grpc_keepalive_timeout_ms: "20000"
@@ -39,7 +50,9 @@ x-robofarm: &robofarm
 
 services:
   postgres:
-    image: postgres:16
+    # postgres:16, or Debian's PostgreSQL 15 as scripts/images builds it where no registry
+    # answers (it sets this).
+    image: ${ROBOFARM_POSTGRES_IMAGE:-postgres:16}
     environment:
       POSTGRES_USER: robofarm
       POSTGRES_DB: robofarm
@@ -49,7 +62,7 @@ services:
     volumes:
       - pgdata:/var/lib/postgresql/data
     ports:
-      - "127.0.0.1:5432:5432"   # for analysis from this host: psql, pandas (docs/schema.md)
+      - "127.0.0.1:${ROBOFARM_POSTGRES_PORT:-5432}:5432"  # for analysis from this host: psql, pandas (docs/schema.md)
     healthcheck:
       test: ["CMD-SHELL", "pg_isready -U robofarm -d robofarm"]
       interval: 5s
@@ -73,7 +86,7 @@ services:
       <<: *robofarm-env
       ROBOFARM_API_TOKEN_FILE: /run/secrets/api_token
     ports:
-      - "127.0.0.1:8000:8000"   # the REST API (a bearer token for changes)
+      - "127.0.0.1:${ROBOFARM_API_PORT:-8000}:8000"  # the REST API (a bearer token for changes)
     depends_on:
       postgres:
         condition: service_healthy
@@ -82,7 +95,7 @@ services:
 
   ray-worker:
     <<: *robofarm
-    # Every CPU of the container; scale with `docker compose up -d --scale ray-worker=N`.
+    # Every CPU of the container; scale with `docker-compose up -d --scale ray-worker=N`.
     command: ["robofarm", "node", "worker", "--address", "ray-head:6379"]
     depends_on:
       - ray-head
