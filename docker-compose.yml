@@ -47,6 +47,8 @@ x-robofarm: &robofarm
     RAY_health_check_period_ms: "3000"
     RAY_health_check_timeout_ms: "10000"
     RAY_health_check_failure_threshold: "5"
+    # Debian's Python 3.11.x in the image joins hosts' 3.11.y (coordinator/rayenv.py).
+    RAY_DEFAULT_PYTHON_VERSION_MATCH_LEVEL: minor
 
 services:
   postgres:

@@ -40,7 +40,15 @@ SECURITY_ENV: Mapping[str, str] = {
     "RAY_USAGE_STATS_ENABLED": "0",
 }
 
-CLUSTER_ENV: Mapping[str, str] = {**NETWORK_ENV, **SECURITY_ENV}
+# Ray refuses a node or driver whose Python differs from the head's in the patch release
+# (3.11.2 against 3.11.7), but a farm of one physics only needs the same minor version (the
+# fingerprint's rule, worker/stack.py): Debian's Python in the image and a venv on a host
+# then make one cluster. A patch difference is still logged.
+VERSION_ENV: Mapping[str, str] = {
+    "RAY_DEFAULT_PYTHON_VERSION_MATCH_LEVEL": "minor",
+}
+
+CLUSTER_ENV: Mapping[str, str] = {**NETWORK_ENV, **SECURITY_ENV, **VERSION_ENV}
 
 
 def apply_cluster_env(environ: MutableMapping[str, str]) -> None:
