@@ -42,8 +42,10 @@ for line in open("/proc/self/maps"):
 
 
 def _apt_packages(dockerfile: str) -> list[str]:
-    """The packages of the Dockerfile's ``apt-get install`` command."""
-    match = re.search(r"apt-get install ([^&]+)&&", dockerfile.replace("\\\n", " "))
+    """The packages of the ``apt-get install`` command of the Dockerfile's last stage, the
+    image itself (the build stage's compiler is not in it)."""
+    final = dockerfile.rsplit("\nFROM ", 1)[-1]
+    match = re.search(r"apt-get install ([^&]+)&&", final.replace("\\\n", " "))
     assert match is not None, "no apt-get install in the Dockerfile"
     return [word for word in match.group(1).split() if not word.startswith("-")]
 
