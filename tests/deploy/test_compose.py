@@ -114,3 +114,19 @@ def test_the_image_holds_every_package_the_project_declares() -> None:
     for package in packages:
         assert f"COPY {package} ./{package}" in dockerfile, package
     assert "pip install" in dockerfile
+
+
+def test_the_cluster_guide_gives_the_commands_the_compose_test_runs() -> None:
+    """docs/cluster.md's compose section is what tests/deploy/containers runs, in order."""
+    from tests.deploy.containers.farm import COMMANDS
+
+    guide = (ROOT / "docs" / "cluster.md").read_text(encoding="utf-8")
+    section = guide.split("## 3. Docker Compose", 1)[1].split("\n## ", 1)[0]
+    block = re.findall(r"```sh\n(.+?)\n```", section, flags=re.S)[0]
+    lines = [line.split("  #", 1)[0].strip() for line in block.splitlines()]
+    assert lines[0] == 'eval "$(scripts/images)"'
+    at = 0
+    for command in COMMANDS:
+        found = [i for i, line in enumerate(lines) if i >= at and line.startswith(command)]
+        assert found, f"docs/cluster.md's compose block lacks, after line {at}: {command}"
+        at = found[0] + 1

@@ -7,19 +7,17 @@ tests/farm's network namespaces need the host's FORWARD chain as it was.
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 import time
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 
 from tests.conftest import dump_run_at
-from tests.deploy.containers.farm import CONFIG, ROBOTS, SEED, SETS, Images, build_images
-from tests.deploy.engine import docker_engine, why_no_engine
+from tests.deploy.containers.farm import ROBOTS, SEED, SETS, Images, build_images
+from tests.deploy.engine import docker_engine, engine_answers, why_no_engine
 from tests.farm.netns import json_tail
 
 STAGE: dict[str, Any] = {}
@@ -33,6 +31,7 @@ def engine(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     if reason:
         pytest.skip(reason)
     STAGE.setdefault("start", time.monotonic())
+    STAGE["dockerd"] = "the running engine" if engine_answers() else "dockerd started and stopped"
     log = tmp_path_factory.mktemp("dockerd") / "dockerd.log"
     with docker_engine(log) as docker:
         yield docker
@@ -53,9 +52,7 @@ def reference(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     this venv (the lock's), to which every farm's run must be equal."""
     url = f"sqlite:///{tmp_path_factory.mktemp('reference') / 'local.sqlite'}"
     argv = [sys.executable, "-m", "robofarm", "run", "--seed", str(SEED), "--local", "--json"]
-    out = subprocess.run(
-        [*argv, "--db", url, *SETS], capture_output=True, text=True, timeout=600
-    )
+    out = subprocess.run([*argv, "--db", url, *SETS], capture_output=True, text=True, timeout=600)
     assert out.returncode == 0, out.stderr[-3000:]
     dump = dump_run_at(url, int(json_tail(out.stdout)["run"]))
     assert len(dump["robots"]) == ROBOTS
@@ -72,6 +69,5 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     if built is not None:
         terminalreporter.write_line(built.summary())
     terminalreporter.write_line(
-        f"container stage: {end - STAGE['start']:.0f} s (dockerd: "
-        f"{'started and stopped by the tests' if not os.environ.get('DOCKER_HOST') else 'given'})"
+        f"container stage: {end - STAGE['start']:.0f} s, on {STAGE['dockerd']}"
     )

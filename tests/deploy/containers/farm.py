@@ -48,10 +48,17 @@ SECRETS = (
     "openssl rand -hex 32 > secrets/api_token",
 )
 UP = "docker-compose up -d --scale ray-worker=2"
+API = "localhost:${ROBOFARM_API_PORT:-8000}"
+HEALTH = f"curl -sf {API}/health"
+LAUNCH = (
+    f'curl -sf -X POST {API}/runs -H "Authorization: Bearer $(cat secrets/api_token)"'
+    ' -H "Content-Type: application/json" -d @run.json'
+)
 KILL = "docker kill"
 START = "docker start"
+RENDER = "docker-compose exec -T ray-head robofarm render"
 DOWN = "docker-compose down -v"
-COMMANDS = (*SECRETS, UP, KILL, START, DOWN)
+COMMANDS = (*SECRETS, UP, HEALTH, LAUNCH, KILL, START, RENDER, DOWN)
 """The farm's shell lines, in docs/cluster.md's order (after `eval "$(scripts/images)"`)."""
 
 
@@ -103,9 +110,7 @@ def docker(*args: str, timeout: float = 120, check: bool = True) -> str:
     """The docker client's output; AssertionError with its stderr when it fails."""
     from tests.deploy.engine import docker_client
 
-    out = subprocess.run(
-        [docker_client(), *args], capture_output=True, text=True, timeout=timeout
-    )
+    out = subprocess.run([docker_client(), *args], capture_output=True, text=True, timeout=timeout)
     if check:
         assert out.returncode == 0, f"docker {' '.join(args)}:\n{out.stderr[-3000:]}"
     return out.stdout

@@ -25,7 +25,10 @@ from tests.conftest import dump_run_at
 from tests.deploy.containers.farm import (
     CONFIG,
     DOWN,
+    HEALTH,
     KILL,
+    LAUNCH,
+    RENDER,
     ROBOTS,
     SEED,
     START,
@@ -90,26 +93,25 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
     workers = farm.containers("ray-worker")
     assert len(workers) == 2, workers
     _wait("the API", lambda: _get(f"{farm.api}/health"), farm, timeout=240)
+    assert json.loads(farm.shell(HEALTH))["status"] == "ok"
     expected = sorted(["ray-head", *(hostname(w) for w in workers)])
     _wait("three Ray nodes", lambda: _alive_nodes(farm) == expected, farm, timeout=180)
 
     body = {"preset": "quick", "overrides": CONFIG, "seed": SEED, "name": "compose"}
     refused = httpx.post(f"{farm.api}/runs", json=body, timeout=10)
     assert refused.status_code == 401, refused.text  # changes need the token
-    token = farm.secret("api_token")
-    created = httpx.post(
-        f"{farm.api}/runs", json=body, headers={"Authorization": f"Bearer {token}"}, timeout=10
-    )
-    assert created.status_code == 201, created.text
-    run_id = created.json()["id"]
+    (farm.workdir / "run.json").write_text(json.dumps(body))
+    run_id = json.loads(farm.shell(LAUNCH))["id"]  # with the token: 201
 
     victim = workers[0]
     victim_host = hostname(victim)
     counts = _wait(
         "a robot from the first worker container and another under way there",
-        lambda: (c := done_by_node(farm.database_url, run_id)).get(victim_host, 0) >= 1
-        and evaluating(victim)
-        and c,
+        lambda: (
+            (c := done_by_node(farm.database_url, run_id)).get(victim_host, 0) >= 1
+            and evaluating(victim)
+            and c
+        ),
         farm,
         timeout=300,
     )
@@ -135,10 +137,7 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
 
     # The image draws the run's best robot, with its learned controller (EGL, headless).
     best = max(dump["robots"], key=lambda r: r["fitness"])["robot_id"]
-    farm.compose(
-        "exec", "-T", "ray-head", "robofarm", "render", "--run", str(run_id),
-        "--robot", str(best), "--out", "/tmp/best.png",
-    )  # fmt: skip
+    farm.shell(f"{RENDER} --run {run_id} --robot {best} --out /tmp/best.png")
     picture = tmp_path / "best.png"
     docker("cp", f"{farm.containers('ray-head')[0]}:/tmp/best.png", str(picture))
     data = picture.read_bytes()

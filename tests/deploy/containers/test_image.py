@@ -14,7 +14,9 @@ from tests.deploy.containers.farm import Images, docker
 pytestmark = [pytest.mark.container, pytest.mark.slow]
 
 SIZE_GOAL = 1_000_000_000
-STACK = "import json; from robofarm.worker.stack import current; print(json.dumps(current().as_dict()))"
+STACK = (
+    "import json; from robofarm.worker.stack import current; print(json.dumps(current().as_dict()))"
+)
 
 
 def _run(images: Images, *argv: str) -> str:
