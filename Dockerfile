@@ -40,16 +40,20 @@ RUN pip install --no-deps . \
 # Ray's Java jars, the dashboard's source maps and Ray's libraries for other work (RLlib,
 # Data, Serve, Train, Tune, LLM; Ray's agent loads its modules only where they import);
 # every package's own test suite; pip and setuptools (nothing installs at run time); the
-# debug symbols of Ray's three native binaries (the code is unchanged); the byte-code
-# caches, about a fifth of the venv: the image's Python writes its own under /tmp on first
-# import (PYTHONPYCACHEPREFIX below), once per container.
+# symbol tables of the native extensions and of Ray's two servers (`strip --strip-unneeded`:
+# the code is unchanged; MuJoCo's own library, the physics, and the libraries that
+# auditwheel grafted into the *.libs folders are left as they come); the byte-code caches,
+# about a fifth of the venv: the image's Python writes its own under /tmp on first import
+# (PYTHONPYCACHEPREFIX below), once per container.
 RUN site=/opt/venv/lib/python3.11/site-packages \
     && rm -rf "$site/ray/jars" "$site/ray/rllib" "$site/ray/data" "$site/ray/serve" \
         "$site/ray/train" "$site/ray/tune" "$site/ray/llm" \
     && find "$site/ray/dashboard" -name '*.map' -delete \
     && find "$site" -depth -type d -name tests -prune -exec rm -rf {} + \
     && pip uninstall -y -q pip setuptools \
-    && strip --strip-unneeded "$site/ray/_raylet.so" "$site/ray/core/src/ray/gcs/gcs_server" \
+    && find "$site" -name '*.so*' -type f ! -path '*.libs/*' ! -path "$site/mujoco/*" \
+        -exec strip --strip-unneeded {} + \
+    && strip --strip-unneeded "$site/ray/core/src/ray/gcs/gcs_server" \
         "$site/ray/core/src/ray/raylet/raylet" \
     && find /opt/venv -depth -type d -name __pycache__ -prune -exec rm -rf {} +
 

@@ -116,9 +116,10 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
         timeout=300,
     )
     assert sum(counts.values()) < ROBOTS - 4, f"too late to disturb the run: {counts}"
+    started = docker("inspect", "-f", "{{.State.StartedAt}}", victim)
     farm.shell(f"{KILL} {victim}")  # SIGKILL, a robot half done: Ray runs it again
-    assert docker("inspect", "-f", "{{.State.Running}}", victim).strip() == "false"
     farm.shell(f"{START} {victim}")
+    assert docker("inspect", "-f", "{{.State.StartedAt}}", victim) != started  # a new life
 
     progress = _wait(
         f"run {run_id} to finish",
@@ -132,8 +133,8 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
     assert_each_robot_once(farm.database_url, run_id, dump)
     by_node = done_by_node(farm.database_url, run_id)
     assert set(by_node) <= set(expected) and victim_host in by_node, by_node
-    _wait("the restarted worker back in the cluster", lambda: _alive_nodes(farm) == expected,
-          farm, timeout=180)  # fmt: skip
+    back = "the restarted worker back in the cluster"
+    _wait(back, lambda: _alive_nodes(farm) == expected, farm, timeout=180)
 
     # The image draws the run's best robot, with its learned controller (EGL, headless).
     best = max(dump["robots"], key=lambda r: r["fitness"])["robot_id"]
