@@ -12,7 +12,6 @@ the host's network back as it was (tests/deploy/engine.py).
 from __future__ import annotations
 
 import json
-import struct
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any, TypeVar
 
 import httpx
 import pytest
+from PIL import Image
 
 from tests.conftest import dump_run_at
 from tests.deploy.containers.farm import (
@@ -141,10 +141,10 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
     farm.shell(f"{RENDER} --run {run_id} --robot {best} --out /tmp/best.png")
     picture = tmp_path / "best.png"
     docker("cp", f"{farm.containers('ray-head')[0]}:/tmp/best.png", str(picture))
-    data = picture.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n"
-    assert struct.unpack(">II", data[16:24]) == (640, 480)
-    assert len(data) > 20_000, "a blank picture compresses to almost nothing"
+    with Image.open(picture) as drawn:
+        assert (drawn.format, drawn.size) == ("PNG", (640, 480))
+        colours = drawn.convert("RGB").getcolors(maxcolors=640 * 480) or []
+    assert len(colours) >= 20, f"{len(colours)} colours: not a robot on the terrain"
 
     # Ray's object store stayed in shared memory: no fallback to /tmp, on any node.
     logs = farm.logs()
