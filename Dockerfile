@@ -21,11 +21,13 @@ ENV PATH=/opt/venv/bin:$PATH
 WORKDIR /opt/robofarm/src
 # Dependencies first, so that a code change does not reinstall MuJoCo, Ray and the rest;
 # exactly the locked versions (requirements.lock), so the image simulates as a venv made
-# from the lock does.
-COPY pyproject.toml README.md requirements.lock ./
-RUN mkdir robofarm && touch robofarm/__init__.py \
+# from the lock does. (The README, which pyproject.toml names, comes with the code: an edit
+# of it must not reinstall the dependencies.)
+COPY pyproject.toml requirements.lock ./
+RUN mkdir robofarm && touch robofarm/__init__.py README.md \
     && pip install -c requirements.lock ".[render]" \
     && pip uninstall -y robofarm
+COPY README.md ./
 COPY robot ./robot
 COPY worker ./worker
 COPY coordinator ./coordinator
