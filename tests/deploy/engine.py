@@ -35,6 +35,8 @@ SYSCTLS = (
     Path("/proc/sys/net/bridge/bridge-nf-call-iptables"),
     Path("/proc/sys/net/bridge/bridge-nf-call-ip6tables"),
 )
+DOCKER_MOUNTS = "/run/docker/"
+"""Where dockerd bind-mounts network namespaces (``/run/docker/netns/default``)."""
 DOCKER_LINKS = ("docker0", "br-", "veth")
 """The links dockerd and its networks create: the default bridge, compose's, their veths."""
 START_TIMEOUT = 90.0
@@ -96,6 +98,11 @@ def _rules(binary: str, table: str) -> list[str]:
     return out.stdout.splitlines() if out.returncode == 0 else []
 
 
+def _mounts() -> set[str]:
+    with open("/proc/mounts", encoding="utf-8") as mounts:
+        return {line.split()[1] for line in mounts if line.split()[1].startswith(DOCKER_MOUNTS)}
+
+
 def _sysctls() -> dict[Path, str]:
     return {path: path.read_text().strip() for path in SYSCTLS if path.exists()}
 
@@ -104,11 +111,12 @@ def _sysctls() -> dict[Path, str]:
 class HostNetwork:
     """What dockerd changes on the host, as it was: each table's rules (``iptables -S``,
     policies included, IPv4 and IPv6), the forwarding and bridge-netfilter switches, and
-    the network links."""
+    the network links, and dockerd's namespace mounts."""
 
     rules: dict[tuple[str, str], list[str]] = field(default_factory=dict)
     sysctls: dict[Path, str] = field(default_factory=dict)
     links: set[str] = field(default_factory=set)
+    mounts: set[str] = field(default_factory=set)
 
     @classmethod
     def record(cls) -> HostNetwork:
@@ -117,10 +125,13 @@ class HostNetwork:
             rules={(b, t): _rules(b, t) for b in binaries for t in TABLES},
             sysctls=_sysctls(),
             links=_links(),
+            mounts=_mounts(),
         )
 
     def restore(self) -> list[str]:
         """Put the recorded state back; returns what still differs (nothing, normally)."""
+        for mount in sorted(_mounts() - self.mounts, reverse=True):
+            subprocess.run(["umount", mount], check=False, capture_output=True)
         for link in sorted(_links() - self.links):
             if link.startswith(DOCKER_LINKS):
                 subprocess.run(["ip", "link", "delete", link], check=False, capture_output=True)
@@ -146,6 +157,7 @@ class HostNetwork:
             if now.sysctls.get(path) != value:
                 found.append(f"{path.name} {value} -> {now.sysctls.get(path)}")
         found += [f"link {name}" for name in sorted(now.links - self.links)]
+        found += [f"mount {path}" for path in sorted(now.mounts - self.mounts)]
         return found
 
 
