@@ -6,6 +6,7 @@ file the way ``docker compose up`` would; the test then checks what the farm dep
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -22,23 +23,66 @@ from robofarm.coordinator.rayenv import CLUSTER_ENV
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
-def compose(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+def _config(project: Path, **settings: str) -> dict[str, Any]:
+    """``docker-compose config`` of a copy of the file, with only ``settings`` of robofarm's
+    variables in the environment (the defaults otherwise)."""
     binary = shutil.which("docker-compose")
     if binary is None:
         pytest.fail("docker-compose is not installed: `apt-get install docker-compose` (Debian)")
-    project = tmp_path_factory.mktemp("compose")
     shutil.copy(ROOT / "docker-compose.yml", project)
     shutil.copy(ROOT / "Dockerfile", project)
-    (project / "secrets").mkdir()
+    (project / "secrets").mkdir(exist_ok=True)
     for name in ("ray_token", "pg_password", "api_token"):
         (project / "secrets" / name).write_text("x\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("ROBOFARM_")}
     out = subprocess.run(
-        [binary, "config"], cwd=project, capture_output=True, text=True, timeout=60
+        [binary, "config"],
+        cwd=project,
+        env={**env, **settings},
+        capture_output=True,
+        text=True,
+        timeout=60,
     )
     assert out.returncode == 0, out.stderr
     config: dict[str, Any] = yaml.safe_load(out.stdout)
     return config
+
+
+@pytest.fixture(scope="module")
+def compose(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    return _config(tmp_path_factory.mktemp("compose"))
+
+
+def _bytes(size: str | int) -> int:
+    """A compose size (``2gb``, ``512m``, or bytes) in bytes."""
+    match = re.fullmatch(r"(\d+)\s*([kmg]?)b?", str(size).lower())
+    assert match is not None, size
+    return int(match.group(1)) * 1024 ** "_kmg".index(match.group(2) or "_")
+
+
+def test_host_ports_default_to_8000_and_5432_and_come_from_the_environment(
+    compose: dict[str, Any], tmp_path: Path
+) -> None:
+    services = compose["services"]
+    assert services["ray-head"]["ports"] == ["127.0.0.1:8000:8000/tcp"]
+    assert services["postgres"]["ports"] == ["127.0.0.1:5432:5432/tcp"]
+    moved = _config(tmp_path, ROBOFARM_API_PORT="18000", ROBOFARM_POSTGRES_PORT="15432")
+    assert moved["services"]["ray-head"]["ports"] == ["127.0.0.1:18000:8000/tcp"]
+    assert moved["services"]["postgres"]["ports"] == ["127.0.0.1:15432:5432/tcp"]
+
+
+def test_rays_object_store_fits_in_shared_memory_by_default_and_as_set(
+    compose: dict[str, Any], tmp_path: Path
+) -> None:
+    """Ray falls back to /tmp unless the store fits in /dev/shm (docs/cluster.md); it asks
+    for 95 % of it, so the store must stay below that in every Ray container."""
+    sized = _config(tmp_path, ROBOFARM_SHM_SIZE="4gb", ROBOFARM_OBJECT_STORE_BYTES="3000000000")
+    for config, store in ((compose, 1_000_000_000), (sized, 3_000_000_000)):
+        for name in ("ray-head", "ray-worker"):
+            service = config["services"][name]
+            env = service["environment"]
+            assert int(env["RAY_DEFAULT_OBJECT_STORE_MAX_MEMORY_BYTES"]) == store
+            assert store <= 0.95 * _bytes(service["shm_size"]), (name, service["shm_size"])
 
 
 def test_the_three_services_and_one_image(compose: dict[str, Any]) -> None:
