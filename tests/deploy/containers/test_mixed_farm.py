@@ -78,10 +78,21 @@ class Mixed:
 
 
 def _gateway() -> str:
-    """This host's address on Docker's default bridge: containers reach the head there."""
-    return docker(
-        "network", "inspect", "bridge", "-f", "{{(index .IPAM.Config 0).Gateway}}"
+    """This host's address on Docker's default bridge: containers reach the head there.
+    (``docker network inspect`` leaves the gateway out on a new engine: the bridge's own
+    address is the one the host has.)"""
+    bridge = docker(
+        "network", "inspect", "bridge", "-f", '{{index .Options "com.docker.network.bridge.name"}}'
     ).strip()
+    out = subprocess.run(
+        ["ip", "-4", "-o", "addr", "show", "dev", bridge or "docker0"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    addresses = [line.split()[3].split("/")[0] for line in out.stdout.splitlines()]
+    assert addresses, f"Docker's bridge {bridge} has no IPv4 address"
+    return addresses[0]
 
 
 @pytest.fixture
