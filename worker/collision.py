@@ -39,9 +39,10 @@ from pathlib import Path
 
 import mujoco
 
-from robofarm.worker.stack import CHECKED_MUJOCO
+from robofarm.worker.stack import CHECKED_MUJOCO as CHECKED_MUJOCO  # re-exported
+from robofarm.worker.stack import FILTER_SWITCH, filter_switched_off
 
-ENV_SWITCH = "ROBOFARM_NATIVE_COLLISION"
+ENV_SWITCH = FILTER_SWITCH
 ENV_CACHE = "ROBOFARM_CACHE_DIR"
 SOURCE_NAME = "hfield_box.c"
 
@@ -121,15 +122,8 @@ def build(target: Path) -> Path:
 
 
 def _switched_off() -> FilterStatus | None:
-    switch = os.environ.get(ENV_SWITCH, "1")
-    if switch == "0":
-        return FilterStatus(False, f"switched off by {ENV_SWITCH}=0")
-    if switch != "force" and mujoco.__version__ not in CHECKED_MUJOCO:
-        checked = ", ".join(sorted(CHECKED_MUJOCO))
-        return FilterStatus(
-            False, f"not checked lossless on MuJoCo {mujoco.__version__} (checked: {checked})"
-        )
-    return None
+    reason = filter_switched_off(mujoco.__version__)
+    return None if reason is None else FilterStatus(False, reason)
 
 
 _warned_unchecked = False

@@ -28,6 +28,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import json
+import os
 import platform
 import subprocess
 import sys
@@ -201,6 +202,21 @@ def _fixed_parts() -> tuple[str, str | None, str, tuple[tuple[str, str], ...], s
 CHECKED_MUJOCO = frozenset({"4.0.1"})
 """MuJoCo versions on which the native collision filter is checked bit for bit lossless
 (the locked one): elsewhere ``worker.collision`` leaves it off."""
+FILTER_SWITCH = "ROBOFARM_NATIVE_COLLISION"
+
+
+def filter_switched_off(mujoco_version: str) -> str | None:
+    """Why the native filter stays off under ``mujoco_version`` whatever the machine can
+    build (``FILTER_SWITCH`` = 0, or an unchecked MuJoCo without ``force``); None: it goes
+    on where it compiles. One rule for ``worker.collision`` and for a stack recorded
+    without loading MuJoCo."""
+    switch = os.environ.get(FILTER_SWITCH, "1")
+    if switch == "0":
+        return f"switched off by {FILTER_SWITCH}=0"
+    if switch != "force" and mujoco_version not in CHECKED_MUJOCO:
+        checked = ", ".join(sorted(CHECKED_MUJOCO))
+        return f"not checked lossless on MuJoCo {mujoco_version} (checked: {checked})"
+    return None
 
 
 def current(*, native_filter: bool | None = None) -> Stack:
@@ -226,18 +242,11 @@ def current_without_mujoco() -> Stack:
     (``robofarm study create``, ``POST /studies``: rows, no simulator). The filter is
     recorded as it will be here: on when MuJoCo's version is a checked one and a C
     compiler is found (``worker.collision``; ``ROBOFARM_NATIVE_COLLISION`` as there)."""
-    import os
     import shutil
 
-    switch = os.environ.get("ROBOFARM_NATIVE_COLLISION", "")
-    if switch == "0":
-        active = False
-    elif switch == "force":
-        active = True
-    else:
-        checked = _version("mujoco") in CHECKED_MUJOCO
-        active = checked and any(shutil.which(cc) for cc in ("cc", "gcc", "clang"))
-    return current(native_filter=active)
+    off = filter_switched_off(_version("mujoco"))
+    compiler = any(shutil.which(cc) for cc in ("cc", "gcc", "clang"))
+    return current(native_filter=off is None and compiler)
 
 
 @functools.cache
