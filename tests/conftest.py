@@ -7,7 +7,7 @@ import subprocess
 import threading
 import uuid
 from collections.abc import Iterator, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pytest
 from sqlalchemy import create_engine, text
@@ -16,6 +16,9 @@ from sqlalchemy.pool import NullPool
 
 from robofarm.coordinator.dispatch import LocalDispatcher
 from robofarm.worker.task import TaskRequest, TaskResult
+
+if TYPE_CHECKING:
+    from robofarm import db
 
 POSTGRES_ADMIN = os.environ.get(
     "ROBOFARM_TEST_POSTGRES", "postgresql+psycopg://postgres@127.0.0.1:5432/test"
@@ -110,6 +113,20 @@ def dump_run_at(url: str, run_id: int) -> dict[str, Any]:
             return db.dump_run(session, run_id)
     finally:
         engine.dispose()
+
+
+def run_row_at(url: str, run_id: int) -> db.RunRow:
+    """The run's row in the database at ``url``, on an engine of its own (it must exist)."""
+    from robofarm import db
+
+    engine = db.make_engine(url)
+    try:
+        with db.session_factory(engine)() as session:
+            row = db.get_run(session, run_id)
+    finally:
+        engine.dispose()
+    assert row is not None, f"run {run_id} is not in {url}"
+    return row
 
 
 class Crash(Exception):

@@ -21,23 +21,14 @@ import pytest
 
 from robofarm import db
 from robofarm.worker.stack import current_fingerprint
-from tests.conftest import dump_run_at
+from tests.conftest import TINY, dump_run_at, run_row_at
 from tests.farm.netns import PROJECT, PYTHON, RayCluster, json_tail
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
 
 OTHER_BIN = PROJECT / ".cache" / "venv-mujoco-4.0.0" / "bin"
 SEED = 5
-CONFIG = {
-    "population_size": 4,
-    "offspring_size": 4,
-    "tournament_size": 2,
-    "learning_budget": 2,
-    "generations": 2,
-    "max_evaluations": None,
-    "physics": "fast",
-    "duration": 3.0,
-}
+CONFIG = {**TINY, "duration": 3.0}
 SETS = [f"--set={k}={'null' if v is None else v}" for k, v in CONFIG.items()]
 
 
@@ -68,17 +59,6 @@ def _queue(cluster: RayCluster, url: str) -> int:
 def _resume(cluster: RayCluster, url: str, run_id: int, log: Path) -> subprocess.Popen[bytes]:
     argv = [PYTHON, "-m", "robofarm", "resume", str(run_id), "--json"]
     return cluster.popen([*argv, "--ray-address", cluster.address, "--db", url], log=log)
-
-
-def _run(url: str, run_id: int) -> db.RunRow:
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            row = db.get_run(session, run_id)
-    finally:
-        engine.dispose()
-    assert row is not None
-    return row
 
 
 def test_the_other_environment_is_other_physics_with_the_filter_off(other_bin: Path) -> None:
@@ -116,7 +96,7 @@ def test_tasks_land_only_on_the_matching_node_and_the_run_is_the_single_node_one
         finally:
             engine.dispose()
         assert {r.node for r in robots} == {cluster.head.host.netns}
-        assert {r.fingerprint for r in robots} == {_run(url, run_id).fingerprint}
+        assert {r.fingerprint for r in robots} == {run_row_at(url, run_id).fingerprint}
 
 
 def test_with_only_other_physics_the_run_waits_says_why_then_goes_on(
@@ -130,11 +110,11 @@ def test_with_only_other_physics_the_run_waits_says_why_then_goes_on(
         proc = _resume(cluster, url, run_id, log)
         try:
             deadline = time.monotonic() + 90
-            while _run(url, run_id).waiting is None:
+            while run_row_at(url, run_id).waiting is None:
                 assert proc.poll() is None, log.read_text(errors="replace")[-3000:]
                 assert time.monotonic() < deadline, log.read_text(errors="replace")[-3000:]
                 time.sleep(0.5)
-            waiting = _run(url, run_id).waiting
+            waiting = run_row_at(url, run_id).waiting
             assert waiting is not None and "mujoco 4.0.1 -> 4.0.0" in waiting, waiting
             assert "\n" not in waiting
             assert "no node of the farm has this run's physics" in log.read_text(errors="replace")
@@ -142,7 +122,7 @@ def test_with_only_other_physics_the_run_waits_says_why_then_goes_on(
             assert dump_run_at(url, run_id)["robots"] == [] or all(
                 r["status"] == "pending" for r in dump_run_at(url, run_id)["robots"]
             )
-            assert proc.poll() is None and _run(url, run_id).status == "running"
+            assert proc.poll() is None and run_row_at(url, run_id).status == "running"
 
             cluster.add_node("w1")  # a node installed from the lock joins
             assert proc.wait(timeout=300) == 0, log.read_text(errors="replace")[-3000:]
@@ -150,7 +130,7 @@ def test_with_only_other_physics_the_run_waits_says_why_then_goes_on(
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGKILL)
         assert dump_run_at(url, run_id) == reference
-        assert _run(url, run_id).waiting is None
+        assert run_row_at(url, run_id).waiting is None
 
 
 def test_resume_under_other_physics_is_refused_naming_each_package(
@@ -168,7 +148,7 @@ def test_resume_under_other_physics_is_refused_naming_each_package(
     message = out.stderr.strip().splitlines()[-1]
     assert "mujoco 4.0.1 -> 4.0.0" in message and "recorded under physics" in message
     assert "Traceback" not in out.stderr
-    assert _run(url, int(run_id)).generation == -1  # nothing evaluated
+    assert run_row_at(url, int(run_id)).generation == -1  # nothing evaluated
 
 
 def test_recheck_under_other_physics_says_so_instead_of_failing(

@@ -13,7 +13,7 @@ from sqlalchemy import update
 from robofarm import db
 from robofarm.db.models import Run
 from robofarm.worker.stack import current
-from tests.conftest import run_cli
+from tests.conftest import run_cli, run_row_at
 
 _TINY = [
     "--set", "population_size=4", "--set", "offspring_size=4", "--set", "tournament_size=2",
@@ -36,22 +36,11 @@ def _recorded_under_other_physics(url: str, run_id: int) -> None:
         engine.dispose()
 
 
-def _run(url: str, run_id: int) -> db.RunRow:
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            row = db.get_run(session, run_id)
-    finally:
-        engine.dispose()
-    assert row is not None
-    return row
-
-
 def test_resume_refuses_and_a_local_coordinator_leaves_it(tmp_path: Path) -> None:
     url = f"sqlite:///{tmp_path / 'runs.sqlite'}"
     made = run_cli("run", "--preset", "quick", "--queue-only", *_TINY, "--db", url)
     assert made.returncode == 0, made.stderr
-    assert _run(url, 1).fingerprint == HERE.fingerprint  # recorded at creation
+    assert run_row_at(url, 1).fingerprint == HERE.fingerprint  # recorded at creation
     _recorded_under_other_physics(url, 1)
 
     resumed = run_cli("resume", "1", "--local", "--db", url)
@@ -63,7 +52,7 @@ def test_resume_refuses_and_a_local_coordinator_leaves_it(tmp_path: Path) -> Non
     served = run_cli("coordinator", "--local", "--once", "--db", url, timeout=120)
     assert served.returncode == 0, served.stderr
     assert served.stderr.count("left for a farm node with its physics") == 1
-    run = _run(url, 1)
+    run = run_row_at(url, 1)
     assert (run.status, run.generation, run.evaluations) == ("queued", -1, 0)
 
 
