@@ -34,6 +34,8 @@ COPY coordinator ./coordinator
 COPY db ./db
 COPY api ./api
 COPY analysis ./analysis
+COPY experiments ./experiments
+COPY bench ./bench
 # robofarm/ holds the import namespace: symbolic links to the folders above (robofarm.db is db/).
 COPY robofarm ./robofarm
 RUN pip install --no-deps . \

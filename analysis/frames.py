@@ -239,11 +239,11 @@ def _designs(connection: Connection, ids: Iterable[int | None]) -> dict[int, dic
 
 
 def _factor_keys(designs: Iterable[Mapping[str, Any]]) -> tuple[str, ...]:
-    from robofarm.study import factor_keys
+    from robofarm.experiments.design import factor_keys
 
     keys = factor_keys(list(designs))
     clash = [key for key in keys if key in RUN_COLUMNS]
-    if clash:  # a design validated by robofarm.study cannot: factors are config keys
+    if clash:  # a design validated by robofarm.experiments.design cannot: factors are config keys
         raise ValueError(f"factors: {', '.join(clash)} would hide a column of the runs frame")
     return tuple(keys)
 

@@ -45,7 +45,7 @@ def study_curves(
     """Each condition of ``study`` (in design order) with its runs' ids and curves; the
     Mann-Whitney and Wilcoxon tests of best-so-far at the last generation every run of a
     pair reached, Holm-corrected. A condition with no completed generation has no curve."""
-    from robofarm.study import design_of
+    from robofarm.experiments.design import design_of
 
     design = design_of(study.design)
     runs: dict[str, list[RunData]] = {}

@@ -21,7 +21,7 @@ import numpy.typing as npt
 from sqlalchemy import URL, Engine, inspect
 
 from robofarm import db
-from robofarm.dbname import db_option, require_existing
+from robofarm.db.naming import db_option, require_existing
 
 __all__ = [
     "IN_PROGRESS_STATUSES",
@@ -253,7 +253,7 @@ def _study_runs(sessions: db.SessionFactory, study_id: int, shown: str) -> list[
 
 
 def _factors(sessions: db.SessionFactory, runs: Sequence[RunData]) -> tuple[str, ...] | None:
-    from robofarm.study import factor_keys
+    from robofarm.experiments.design import factor_keys
 
     ids = {run.study_id for run in runs}
     if None in ids:

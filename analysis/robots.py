@@ -27,7 +27,7 @@ from sqlalchemy import URL, select
 from robofarm import db, robot
 from robofarm.analysis.conditions import Condition
 from robofarm.analysis.load import RunData
-from robofarm.stored import StoredTrial, stored_trial
+from robofarm.coordinator.stored import StoredTrial, stored_trial
 from robofarm.worker.render import RenderError, View, render_still
 from robofarm.worker.simulation import simulator_for
 

@@ -1,7 +1,8 @@
 """Request and response bodies of ``/jobs``: a post-hoc job to make, a job's progress.
 
 The body has the flags of ``robofarm posthoc``, and is planned by the same
-``robofarm.posthoc``, so both make the same rows; ``confirm`` is the command's ``--yes``.
+``robofarm.experiments.posthoc``, so both make the same rows; ``confirm`` is the command's
+``--yes``.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from robofarm.api.deps import MAX_ID
 from robofarm.api.schemas import RunStatus
-from robofarm.posthoc import MAX_SAMPLES
+from robofarm.experiments.posthoc import MAX_SAMPLES
 
 
 class JobCreate(BaseModel):

@@ -24,7 +24,7 @@ from pathlib import Path
 from sqlalchemy import URL
 
 from robofarm import db, robot
-from robofarm.stored import StoredTrial
+from robofarm.coordinator.stored import StoredTrial
 from robofarm.worker.render import RenderError, View, check_gl, render_still, render_video
 from robofarm.worker.simulation import simulator_for
 

@@ -1,7 +1,7 @@
 """Request and response bodies of ``/studies``: a design to create, a study's progress.
 
 A design has the shape of a study's TOML file (``robofarm study create``), so a file and
-a request body are read by the same ``robofarm.study.parse_design``.
+a request body are read by the same ``robofarm.experiments.design.parse_design``.
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, JsonValue
 
 from robofarm.api.schemas import RunStatus
-from robofarm.studies import StudyStatus
+from robofarm.experiments.studies import StudyStatus
 
 
 class StudyCreate(BaseModel):

@@ -200,7 +200,7 @@ class CpuSlots:
 
 
 def _restore_sigterm(handler: object) -> None:
-    """Put back a SIGTERM handler the caller had installed (``robofarm.stopping``'s, a
+    """Put back a SIGTERM handler the caller had installed (``robofarm.coordinator.stopping``'s, a
     clean stop) in place of the one ``ray.init`` sets, which exits at once (``sys.exit``);
     putting a handler in from Python also takes SIGTERM from Ray's C++ failure handler,
     which prints a stack dump for it as for a crash. Without a handler of the caller's

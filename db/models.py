@@ -125,7 +125,8 @@ class Run(Base):
 class Study(Base):
     """A named design of runs: a base config, factors with their levels, seeds; each
     combination of levels is a condition, each condition runs once per seed. ``design`` is
-    the validated design (``robofarm.study.StudyDesign.to_json``), so that the study can be
+    the validated design (``robofarm.experiments.design.StudyDesign.to_json``), so that the study
+    can be
     shown and reported from the database alone."""
 
     __tablename__ = "studies"

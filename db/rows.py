@@ -161,5 +161,5 @@ class StudyRow:
     id: int
     name: str
     design: dict[str, Any]
-    """The validated design: ``robofarm.study.StudyDesign.to_json``."""
+    """The validated design: ``robofarm.experiments.design.StudyDesign.to_json``."""
     created_at: datetime

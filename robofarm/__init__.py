@@ -1,5 +1,5 @@
 """The ``robofarm`` command line: one front for every component."""
 
-from robofarm import glenv
+from robofarm.worker import glenv
 
 glenv.choose()  # before any module imports MuJoCo, which reads MUJOCO_GL only then

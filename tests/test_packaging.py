@@ -18,7 +18,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-SUBPACKAGES = ("robot", "worker", "coordinator", "db", "api", "analysis")
+SUBPACKAGES = ("robot", "worker", "coordinator", "db", "api", "analysis", "experiments", "bench")
 
 
 @pytest.fixture(scope="module")

@@ -4,7 +4,7 @@ What is drawn is the evaluation itself, not a replay of it: the video is recorde
 a ``FrameHook`` on the very ``Simulator`` run that scores the robot, so the fitness it
 reports is ``evaluate``'s bit for bit, and a gait that looks wrong is the gait that was
 scored. MuJoCo's own offscreen ``Renderer`` draws it (headless through EGL or OSMesa,
-``robofarm.glenv``). The start and the end of the walk, and the path of the core so far,
+``robofarm.worker.glenv``). The start and the end of the walk, and the path of the core so far,
 are drawn as extra geoms of the rendering scene only (``mjvScene`` user geoms), so the
 physics model is the evaluated one. Frames are written as they are drawn, so a 30-s video
 never holds more than one frame in memory.
@@ -30,7 +30,7 @@ import numpy as np
 import numpy.typing as npt
 from tqdm import tqdm
 
-from robofarm import glenv
+from robofarm.worker import glenv
 from robofarm.worker.simulation import Evaluation, FrameHook, Simulator
 
 if TYPE_CHECKING:

@@ -16,7 +16,12 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.api.deps import MAX_ID, SessionDep
 from robofarm.api.job_schemas import JobCost, JobCreate, JobPublic
-from robofarm.posthoc import YES_ABOVE_CPU_HOURS, PosthocRequest, plan_posthoc, write_posthoc
+from robofarm.experiments.posthoc import (
+    YES_ABOVE_CPU_HOURS,
+    PosthocRequest,
+    plan_posthoc,
+    write_posthoc,
+)
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 

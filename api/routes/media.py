@@ -20,7 +20,7 @@ from robofarm.api.media import Rendering
 from robofarm.api.media_deps import MediaDep
 from robofarm.api.media_schemas import MediaPending
 from robofarm.api.routes.lookup import NO_ROBOT, robot_or_404
-from robofarm.stored import stored_trial
+from robofarm.coordinator.stored import stored_trial
 from robofarm.worker.render import RenderError
 
 router = APIRouter(prefix="/runs/{run_id}/robots/{robot_id}", tags=["media"])

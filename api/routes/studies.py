@@ -16,8 +16,8 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.api.deps import MAX_ID, SessionDep
 from robofarm.api.study_schemas import ConditionPublic, StudyCreate, StudyPublic, StudyRunPublic
-from robofarm.studies import StudyProgress, study_progress
-from robofarm.study import StudyDesign, StudyError, parse_design, study_preset
+from robofarm.experiments.design import StudyDesign, StudyError, parse_design, study_preset
+from robofarm.experiments.studies import StudyProgress, study_progress
 from robofarm.worker.stack import current_without_mujoco
 
 router = APIRouter(prefix="/studies", tags=["studies"])

@@ -21,8 +21,8 @@ import pytest
 from robofarm import db
 from robofarm.analysis import RunData
 from robofarm.coordinator.config import build_config
+from robofarm.coordinator.driving import serve_runs
 from robofarm.coordinator.runner import Coordinator
-from robofarm.runs import serve_runs
 from tests.conftest import TINY, Crash, CrashingDispatcher
 
 CONDITIONS: tuple[dict[str, Any], ...] = (
@@ -150,8 +150,8 @@ STUDY_SEEDS = (1, 2)
 def build_frames_study(url: str) -> tuple[int, list[int], int]:
     """At ``url``: a study (``FACTORS`` x ``STUDY_SEEDS``, its runs ids 1-8) and one run
     of no study (id 9), all driven to their end; the study's id, its runs', the loose run's."""
-    from robofarm.studies import create_study
-    from robofarm.study import parse_design
+    from robofarm.experiments.design import parse_design
+    from robofarm.experiments.studies import create_study
 
     sessions, engine = sessions_for(url)
     base = {k: v for k, v in TINY.items() if k not in FACTORS}

@@ -19,8 +19,8 @@ import pytest
 from robofarm import db
 from robofarm.analysis import Frames, flatten_config, load
 from robofarm.analysis.frames import GENERATION_COLUMNS, INSTALL_HINT, RUN_COLUMNS
+from robofarm.experiments.design import condition_label
 from robofarm.robot import genome_hinge_count, genome_size, loads
-from robofarm.study import condition_label
 from tests.analysis.conftest import FACTORS, STUDY_SEEDS
 
 

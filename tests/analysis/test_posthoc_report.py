@@ -16,7 +16,7 @@ import pytest
 from robofarm import db
 from robofarm.analysis import write_report
 from robofarm.cli import main
-from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
+from robofarm.experiments.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 from tests.analysis.conftest import LABELS, sessions_for
 
 

@@ -13,9 +13,9 @@ from scipy import stats as scipy_stats
 from robofarm import db
 from robofarm.analysis import RunData, group_conditions, write_report
 from robofarm.analysis.compare import compare_conditions, holm, wilcoxon_paired
-from robofarm.runs import serve_runs
-from robofarm.studies import create_study
-from robofarm.study import parse_design
+from robofarm.coordinator.driving import serve_runs
+from robofarm.experiments.design import parse_design
+from robofarm.experiments.studies import create_study
 from tests.analysis.conftest import make_run, sessions_for
 from tests.conftest import TINY
 

@@ -11,7 +11,7 @@ from fastapi.testclient import TestClient
 
 from robofarm import db
 from robofarm.api import create_app
-from robofarm.runs import serve_runs
+from robofarm.coordinator.driving import serve_runs
 from tests.conftest import TINY
 
 

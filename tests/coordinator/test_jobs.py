@@ -14,7 +14,7 @@ from robofarm.coordinator.dispatch import LocalDispatcher
 from robofarm.coordinator.errors import RunCancelled
 from robofarm.coordinator.jobs import JobCoordinator, JobStatus
 from robofarm.coordinator.seeds import job_learning_seed
-from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
+from robofarm.experiments.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 from robofarm.worker.task import TaskRequest, TaskResult
 from tests.conftest import Crash, CrashingDispatcher
 from tests.coordinator.job_helpers import dump_job, finished_run, sessions_at
@@ -84,7 +84,7 @@ def test_a_crashed_job_resumes_to_the_same_result(sessions: db.SessionFactory) -
         JobCoordinator(sessions=sessions, dispatcher=CrashingDispatcher(after=2)).run(job_id)
     with sessions() as session:
         assert db.job_progress(session, [job_id])[job_id].done == 2
-    # The crash released the lease on its way out (a SIGKILL does not: tests/robofarm).
+    # The crash released the lease on its way out (a SIGKILL does not: tests/cli).
     seen: list[JobStatus] = []
     JobCoordinator(sessions=sessions, dispatcher=LocalDispatcher(), progress=seen.append).run(
         job_id

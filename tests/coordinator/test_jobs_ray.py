@@ -15,7 +15,7 @@ from robofarm.coordinator.dispatch import LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped
 from robofarm.coordinator.jobs import JobCoordinator
 from robofarm.db.models import Job
-from robofarm.posthoc import PosthocRequest, create_posthoc, plan_posthoc
+from robofarm.experiments.posthoc import PosthocRequest, create_posthoc, plan_posthoc
 from robofarm.worker.stack import current
 from tests.coordinator.job_helpers import dump_job, finished_run, sessions_at
 

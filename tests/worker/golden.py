@@ -16,8 +16,8 @@ from typing import Any
 
 from robofarm import robot
 from robofarm.coordinator.evolution import Evolution
+from robofarm.coordinator.launch import make_config
 from robofarm.coordinator.runner import task_request
-from robofarm.launch import make_config
 from robofarm.worker.stack import current
 from robofarm.worker.task import run_task
 
