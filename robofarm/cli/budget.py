@@ -12,12 +12,18 @@ without runs) draws its figure.
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
-from typing import TypeVar
 
-__all__ = ["add_budget_parser"]
+from robofarm.cli.common import (
+    Subparsers,
+    add_db,
+    add_farm,
+    positive_float,
+    positive_int,
+    seed_number,
+)
 
-ParserT = TypeVar("ParserT", bound=argparse.ArgumentParser)
+__all__ = ["add_parsers"]
+
 DEFAULT_RANDOM = 100
 """Random robots when neither ``--random`` nor ``--from-run`` is given (the paper's)."""
 
@@ -36,7 +42,8 @@ _FLAGS = {
 
 
 def cmd_budget_study(args: argparse.Namespace) -> int:
-    from robofarm.cli.posthoc import _Error, _sessions, as_flag, confirm_cost, queue_or_drive
+    from robofarm.cli.common import sessions_for as _sessions
+    from robofarm.cli.posthoc import _Error, as_flag, confirm_cost, queue_or_drive
     from robofarm.experiments.budget import BudgetRequest, create_budget, plan_budget
 
     random = args.random
@@ -73,7 +80,7 @@ def cmd_budget_study(args: argparse.Namespace) -> int:
 
 def cmd_budget_report(args: argparse.Namespace) -> int:
     from robofarm.analysis.budget_report import write_budget_report
-    from robofarm.cli.posthoc import _sessions
+    from robofarm.cli.common import sessions_for as _sessions
 
     sessions = _sessions(args.db, create=False)
     written = write_budget_report(
@@ -86,17 +93,8 @@ def cmd_budget_report(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_budget_parser(
-    sub: argparse._SubParsersAction[ParserT],
-    *,
-    add_db: Callable[[argparse.ArgumentParser], None],
-    add_farm: Callable[[argparse.ArgumentParser], None],
-    positive: Callable[[str], int],
-    seed: Callable[[str], int],
-    positive_float: Callable[[str], float],
-) -> None:
-    """Register ``robofarm budget-study`` and ``budget-report``; the shared options and
-    types are ``robofarm.cli``'s."""
+def add_parsers(sub: Subparsers) -> None:
+    """``budget-study`` and ``budget-report``."""
     from robofarm.worker.presets import PRESETS
 
     study = sub.add_parser(
@@ -105,22 +103,25 @@ def add_budget_parser(
     )
     study.add_argument(
         "--random",
-        type=seed,
+        type=seed_number,
         default=None,
         help=f"random robots (default {DEFAULT_RANDOM}, or 0 with --from-run)",
     )
-    study.add_argument("--from-run", type=positive, help="take evolved robots from this run")
+    study.add_argument("--from-run", type=positive_int, help="take evolved robots from this run")
     study.add_argument(
         "--evolved",
-        type=seed,
+        type=seed_number,
         default=0,
         help="the best this many of the run's last population (each learns twice)",
     )
     study.add_argument(
-        "--max-samples", type=positive, default=300, help="most samples per robot (300)"
+        "--max-samples", type=positive_int, default=300, help="most samples per robot (300)"
     )
     study.add_argument(
-        "--patience", type=positive, default=50, help="stop after this many without a new best (50)"
+        "--patience",
+        type=positive_int,
+        default=50,
+        help="stop after this many without a new best (50)",
     )
     study.add_argument(
         "--preset", choices=sorted(PRESETS), help="physics without --from-run (run default)"
@@ -129,7 +130,7 @@ def add_budget_parser(
         "--duration", type=positive_float, help="trial seconds without --from-run (run default)"
     )
     study.add_argument("--terrain", choices=("rough", "flat"), help="terrain without --from-run")
-    study.add_argument("--seed", type=seed, default=0, help="the job's seed (default 0)")
+    study.add_argument("--seed", type=seed_number, default=0, help="the job's seed (default 0)")
     study.add_argument("--name", help="a label for the job")
     study.add_argument("--yes", action="store_true", help="make a job above the cost threshold")
     study.add_argument("--queue-only", action="store_true", help="only create the job (queued)")
@@ -140,7 +141,9 @@ def add_budget_parser(
     report = sub.add_parser(
         "budget-report", help="one budget study's figure and samples to 50 %% and 90 %%"
     )
-    report.add_argument("job", nargs="?", type=positive, help="job id (default: latest finished)")
+    report.add_argument(
+        "job", nargs="?", type=positive_int, help="job id (default: latest finished)"
+    )
     report.add_argument("--out", default="budget-report", help="directory (budget-report)")
     report.add_argument("--force", action="store_true", help="write over our own files there")
     add_db(report)

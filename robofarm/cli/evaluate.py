@@ -1,130 +1,73 @@
-"""``robofarm evaluate``: one robot, one trial or a learning run, reported for people or JSON."""
+"""``robofarm evaluate``: the command and its flags (the trial itself: ``cli.evaluation``)."""
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
+import argparse
 
-import numpy as np
-from tqdm import tqdm
+from robofarm.cli.common import (
+    Subparsers,
+    UsageError,
+    positive_float,
+    positive_int,
+    print_json,
+    read_genome,
+    read_params,
+    seed_number,
+)
 
-from robofarm import robot
-from robofarm.worker.learnable import learn_built
-from robofarm.worker.learning import LearningResult, LearningSettings, Sample
-from robofarm.worker.presets import PhysicsPreset
-from robofarm.worker.simulation import simulator_for
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from robofarm import robot
+    from robofarm.cli.evaluation import evaluate_command
+    from robofarm.worker.presets import get_preset
 
-def evaluate_command(
-    genome: robot.Genome,
-    *,
-    preset: PhysicsPreset,
-    learn: int = 1,
-    seed: int = 0,
-    progress: bool = True,
-    params: tuple[float, ...] | None = None,
-) -> dict[str, object]:
-    """``params`` replace the genome's own parameters (the single trial, or where learning
-    starts), so a robot's learned controller can be re-run under another preset."""
-    body = robot.develop(genome)
-    sim = simulator_for(body, preset)
-    x0 = robot.parameters(genome) if params is None else params
-    unstable = 0
-    zeroed: list[str | None] = []
-    displacements: list[float] = []
-    bar = tqdm(
-        total=learn, desc="samples", unit="sim", disable=not progress or learn == 1, leave=False
+    genome = read_genome(args.file)
+    preset = get_preset(args.preset)
+    if args.duration is not None:
+        preset = preset.with_duration(args.duration)
+    if args.terrain is not None:
+        if preset.model == "v1" and args.terrain != "rough":
+            raise UsageError(f"--terrain: {preset.name} has only its rough corridor")
+        preset = preset.with_terrain(args.terrain)
+    params = None
+    if args.params is not None:
+        params = read_params(args.params, len(robot.parameters(genome)))
+    report = evaluate_command(
+        genome,
+        preset=preset,
+        learn=args.learn,
+        seed=args.seed,
+        progress=not args.json,
+        params=params,
     )
-
-    def objective(params: np.ndarray) -> float:
-        nonlocal unstable
-        result = sim.evaluate(params)
-        unstable += result.unstable
-        zeroed.append(result.zeroed_by)
-        displacements.append(result.displacement)
-        bar.update(1)
-        bar.set_postfix(last=f"{result.fitness:.3f}")
-        return result.fitness
-
-    try:
-        if body.hinge_count == 0:
-            # Nothing to control, so nothing to learn: the passive body's one trial, as
-            # fitness, and no learning samples (a run records it as docs/schema.md says).
-            outcome = _passive(objective, x0)
-        else:
-            outcome = learn_built(
-                objective, x0, robot=sim.robot, settings=LearningSettings(budget=learn), seed=seed
-            )
-    finally:
-        bar.close()
-    curve = [s.fitness for s in outcome.samples]
-    best_so_far = np.maximum.accumulate(curve).tolist() if curve else []
-    report: dict[str, object] = {
-        "preset": preset.name,
-        "terrain": preset.terrain,
-        "duration_s": preset.duration,
-        "modules": body.size,
-        "hinges": body.hinge_count,
-        "genome_modules": robot.genome_size(genome),
-        "unbuilt": [
-            {"path": u.path, "reason": u.reason, "taken_by": u.taken_by} for u in body.unbuilt
-        ],
-        "parameters": len(x0),
-        "samples": len(curve),
-        "fitness": outcome.best_fitness,
-        "best_params": list(outcome.best_params),
-        "sample_fitness": curve,
-        "sample_displacement": displacements,
-        "sample_zeroed_by": zeroed,
-        "displacement": displacements[curve.index(outcome.best_fitness)] if curve else 0.0,
-        "zeroed_by": zeroed[curve.index(outcome.best_fitness)] if curve else None,
-        "unstable_samples": unstable,
-        "simulation_seconds": round(outcome.simulation_seconds, 4),
-        "optimizer_seconds": round(outcome.optimizer_seconds, 4),
-    }
-    lines = [
-        f"robot: {body.size} modules, {body.hinge_count} hinges, {len(x0)} parameters",
-        f"preset: {preset.name} ({preset.integrator}, {preset.timestep * 1000:g} ms, "
-        f"{preset.duration:g} s)",
-    ]
-    if body.unbuilt:
-        lines.insert(1, f"note: {robot.describe_unbuilt(body.unbuilt)}")
-    if body.hinge_count == 0:
-        asked = f" (--learn {learn} ignored)" if learn > 1 else ""
-        lines.append(
-            f"no hinges built: the passive body cannot move, fitness 0 as in a run, nothing "
-            f"to learn{asked}"
-        )
-    if len(curve) > 1:
-        lines.append("sample  fitness   best so far")
-        rows = enumerate(zip(curve, best_so_far, strict=True))
-        lines += [f"{i:6d}  {f:8.4f}  {b:8.4f}" for i, (f, b) in rows]
-    if unstable:
-        lines.append(f"unstable samples (scored 0): {unstable}")
-    rules = {rule: zeroed.count(rule) for rule in ("outliers", "fall") if rule in zeroed}
-    if rules and len(curve) == 1:
-        rule = {"outliers": "outlier", "fall": "fall"}[next(iter(rules))]
-        lines.append(
-            f"zeroed by the paper's {rule} rule (forward displacement {displacements[0]:.4f} m)"
-        )
-    elif rules:
-        lines.append(
-            "samples zeroed by the paper's rules: "
-            + ", ".join(f"{rule} {n}" for rule, n in rules.items())
-        )
-    lines.append(f"fitness: {outcome.best_fitness:.4f} m")
-    report["text"] = "\n".join(lines)
-    return report
+    if args.json:
+        print_json(report)
+    else:
+        print(report["text"])
+    return 0
 
 
-def _passive(objective: Callable[[np.ndarray], float], x0: tuple[float, ...]) -> LearningResult:
-    """One trial with the genome's own parameters, as a learning outcome of one sample."""
-    started = time.perf_counter()
-    fitness = objective(np.asarray(x0, dtype=np.float64))
-    return LearningResult(
-        best_fitness=fitness,
-        best_params=tuple(x0),
-        samples=(Sample(params=tuple(x0), fitness=fitness),),
-        simulation_seconds=time.perf_counter() - started,
-        optimizer_seconds=0.0,
+def add_parsers(sub: Subparsers) -> None:
+    """``evaluate``."""
+    from robofarm.worker.presets import PRESETS
+
+    presets = sorted(PRESETS)
+    ev = sub.add_parser("evaluate", help="simulate a genome (optionally learning first)")
+    ev.add_argument("file", help="genome JSON file, or - for standard input")
+    ev.add_argument("--preset", choices=presets, default="paper")
+    ev.add_argument("--learn", type=positive_int, default=1, help="BO samples (1 = no learning)")
+    ev.add_argument("--seed", type=seed_number, default=0, help="seed of the learner")
+    ev.add_argument("--duration", type=positive_float, help="simulated seconds (default 30)")
+    ev.add_argument(
+        "--terrain",
+        choices=["rough", "flat"],
+        help="the paper's rough corridor (default) or its flat strip, where a 30-s walk is "
+        "far less chaotic",
     )
+    ev.add_argument(
+        "--params",
+        help="controller parameters instead of the genome's own: a JSON list or a file of one "
+        "(a robot's learned_params, to re-evaluate a winner under another preset)",
+    )
+    ev.add_argument("--json", action="store_true", help="print one JSON object")
+    ev.set_defaults(func=cmd_evaluate)

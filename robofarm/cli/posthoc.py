@@ -12,15 +12,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Mapping
-from typing import TYPE_CHECKING, TypeVar
+from collections.abc import Mapping
+from typing import TYPE_CHECKING
+
+from robofarm.cli.common import Subparsers, add_db, add_farm, positive_int, seed_number
 
 if TYPE_CHECKING:
     from robofarm.db import JobRow, SessionFactory
 
-__all__ = ["add_posthoc_parser"]
-
-ParserT = TypeVar("ParserT", bound=argparse.ArgumentParser)
+__all__ = ["add_parsers"]
 
 
 class _Error(ValueError):
@@ -28,7 +28,7 @@ class _Error(ValueError):
 
 
 def _sessions(url: str | None, *, create: bool) -> SessionFactory:
-    from robofarm.cli import _sessions as sessions
+    from robofarm.cli.common import sessions_for as sessions
 
     return sessions(url, create=create)
 
@@ -227,22 +227,14 @@ def cmd_job_cancel(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_posthoc_parser(
-    sub: argparse._SubParsersAction[ParserT],
-    *,
-    add_db: Callable[[argparse.ArgumentParser], None],
-    add_farm: Callable[[argparse.ArgumentParser], None],
-    positive: Callable[[str], int],
-    seed: Callable[[str], int],
-) -> None:
-    """Register ``robofarm posthoc`` and ``robofarm job``; the shared options and types are
-    ``robofarm.cli``'s, passed in so that both stay one."""
+def add_parsers(sub: Subparsers) -> None:
+    """``posthoc`` and ``job`` with its subcommands."""
     post = sub.add_parser(
         "posthoc",
         help="more learning for every robot of a generation's population (the paper's Table 1)",
     )
-    post.add_argument("run", nargs="?", type=positive, help="run id (or --study)")
-    post.add_argument("--study", type=positive, help="every run of this study")
+    post.add_argument("run", nargs="?", type=positive_int, help="run id (or --study)")
+    post.add_argument("--study", type=positive_int, help="every run of this study")
     post.add_argument(
         "--generation",
         type=_generation,
@@ -250,9 +242,9 @@ def add_posthoc_parser(
         help="whose population: 'last' (default: each run's last) or a number",
     )
     post.add_argument(
-        "--samples", type=positive, default=500, help="BO samples per robot, x0 included (500)"
+        "--samples", type=positive_int, default=500, help="BO samples per robot, x0 included (500)"
     )
-    post.add_argument("--seed", type=seed, default=0, help="the job's seed (default 0)")
+    post.add_argument("--seed", type=seed_number, default=0, help="the job's seed (default 0)")
     post.add_argument("--name", help="a label for the job")
     post.add_argument("--yes", action="store_true", help="make a job above the cost threshold")
     post.add_argument("--queue-only", action="store_true", help="only create the job (queued)")
@@ -266,16 +258,16 @@ def add_posthoc_parser(
     add_db(listing)
     listing.set_defaults(func=cmd_job_list)
     status = jsub.add_parser("status", help="one job's progress and fitness before and after")
-    status.add_argument("job", type=positive, help="job id")
+    status.add_argument("job", type=positive_int, help="job id")
     status.add_argument("--json", action="store_true", help="print JSON")
     add_db(status)
     status.set_defaults(func=cmd_job_status)
     resume = jsub.add_parser("resume", help="drive a job to its end in this process")
-    resume.add_argument("job", type=positive, help="job id")
+    resume.add_argument("job", type=positive_int, help="job id")
     add_db(resume)
     add_farm(resume)
     resume.set_defaults(func=cmd_job_resume)
     cancel = jsub.add_parser("cancel", help="cancel a job (its coordinator stops its tasks)")
-    cancel.add_argument("job", type=positive, help="job id")
+    cancel.add_argument("job", type=positive_int, help="job id")
     add_db(cancel)
     cancel.set_defaults(func=cmd_job_cancel)

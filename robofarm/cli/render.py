@@ -1,91 +1,114 @@
-"""``robofarm render``: a still of a robot's body and a video of its gait, from a genome
-file or from a stored robot, with the fitness of the trial the video shows.
-
-The fitness printed is the one the recorded trial scored (``robofarm.worker.render``
-records through the evaluating simulator), so it equals ``robofarm evaluate``'s for the
-same genome, parameters and physics, and a stored robot's recorded fitness: if they ever
-differed, the picture would not be of the robot that was scored.
-"""
+"""``robofarm render``: the command and its flags (the drawing: ``cli.rendering``)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import argparse
 from pathlib import Path
 
-from robofarm import robot
-from robofarm.worker.presets import PhysicsPreset
-from robofarm.worker.render import View, render_still, render_video
-from robofarm.worker.simulation import simulator_for
-
-__all__ = ["RenderJob", "render_command"]
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class RenderJob:
-    """What to draw: the genome with its controller under its physics, and where to."""
-
-    genome: robot.Genome
-    params: tuple[float, ...]
-    preset: PhysicsPreset
-    view: View
-    still: Path | None
-    video: Path | None
-    recorded: float | None = None
-    """A stored robot's fitness in its run, printed beside the video's for comparison."""
-
-    def __post_init__(self) -> None:
-        if self.still is None and self.video is None:
-            raise ValueError("still, video: at least one of them must be given")
+from robofarm.cli.common import (
+    Subparsers,
+    UsageError,
+    add_db,
+    add_trial,
+    positive_float,
+    positive_int,
+    print_json,
+    read_genome,
+    read_params,
+    seed_number,
+    trial_preset,
+)
 
 
-def render_command(job: RenderJob, *, progress: bool = True) -> dict[str, object]:
-    """Draw ``job``; the report (and its ``text`` for people) of what was written."""
-    body = robot.develop(job.genome)
-    sim = simulator_for(body, job.preset)
-    view = job.view
-    report: dict[str, object] = {
-        "preset": job.preset.name,
-        "terrain": job.preset.terrain,
-        "duration_s": job.preset.duration,
-        "camera": view.camera,
-        "size": [view.width, view.height],
-    }
-    lines: list[str] = []
-    if body.unbuilt:
-        lines.append(f"note: {robot.describe_unbuilt(body.unbuilt)}")
-    if job.still is not None:
-        still = render_still(sim, out=job.still, view=view)
-        report["still"] = str(still.path)
-        report["still_seconds"] = round(still.seconds, 3)
-        lines.append(f"wrote {still.path} ({view.width}x{view.height}, the body at its start)")
-    if job.video is not None:
-        video = render_video(sim, job.params, out=job.video, view=view, progress=progress)
-        outcome = video.evaluation
-        report.update(
-            video=str(video.path),
-            frames=video.frames,
-            fps=view.fps,
-            video_seconds=round(video.seconds, 3),
-            fitness=outcome.fitness,
-            displacement=outcome.displacement,
-            zeroed_by=outcome.zeroed_by,
-            unstable=outcome.unstable,
+def _size(text: str) -> tuple[int, int]:
+    """``--size WIDTHxHEIGHT``: even pixel counts (what H.264 in a browser needs)."""
+    width, _, height = text.lower().partition("x")
+    try:
+        size = (int(width), int(height))
+    except ValueError:
+        size = (0, 0)
+    if not all(16 <= n <= 4096 and n % 2 == 0 for n in size):
+        raise argparse.ArgumentTypeError(
+            f"must be WIDTHxHEIGHT in even pixels from 16 to 4096, like 640x480, got {text!r}"
         )
-        lines.append(
-            f"wrote {video.path} ({video.frames} frames at {view.fps:g} fps, "
-            f"{view.width}x{view.height}, {view.camera} camera, {job.preset.name} physics, "
-            f"{job.preset.duration:g} s)"
-        )
-        if outcome.zeroed_by is not None:
-            lines.append(
-                f"zeroed by the {outcome.zeroed_by} rule "
-                f"(forward displacement {outcome.displacement:.4f} m)"
-            )
-        line = f"fitness: {outcome.fitness:.4f} m"
-        if job.recorded is not None:
-            report["recorded_fitness"] = job.recorded
-            same = "the same" if job.recorded == outcome.fitness else "DIFFERENT"
-            line += f" (recorded in the run: {job.recorded:.4f} m, {same})"
-        lines.append(line)
-    report["text"] = "\n".join(lines)
-    return report
+    return size
+
+
+def _fps(text: str) -> float:
+    value = positive_float(text)
+    if value < 1 or value > 120:
+        raise argparse.ArgumentTypeError(f"must lie in [1, 120] frames per second, got {text!r}")
+    return value
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from robofarm import robot
+    from robofarm.cli.rendering import RenderJob, render_command
+    from robofarm.worker.render import View
+
+    recorded = None
+    if args.run is not None or args.robot is not None:
+        if args.run is None or args.robot is None or args.file is not None:
+            raise UsageError("--run, --robot: give both, and no GENOME file with them")
+        for flag in ("preset", "duration", "terrain", "params"):
+            if getattr(args, flag) is not None:
+                raise UsageError(f"--{flag}: a stored robot renders with its run's own")
+        from robofarm.coordinator.stored import load_stored
+
+        trial, recorded = load_stored(args.db, args.run, args.robot)
+        genome, params, preset = trial.genome, trial.params, trial.preset
+    elif args.file is None:
+        raise UsageError("GENOME: give a genome file (- for standard input), or --run and --robot")
+    else:
+        genome = read_genome(args.file)
+        preset = trial_preset(args)
+        params = robot.parameters(genome)
+        if args.params is not None:
+            params = read_params(args.params, len(params))
+    still = args.out if args.out is not None else None if args.video else "robot.png"
+    width, height = args.size
+    job = RenderJob(
+        genome=genome,
+        params=tuple(params),
+        preset=preset,
+        view=View(width=width, height=height, camera=args.camera, fps=args.fps),
+        still=None if still is None else Path(still),
+        video=None if args.video is None else Path(args.video),
+        recorded=recorded,
+    )
+    report = render_command(job, progress=not args.json)
+    if args.json:
+        print_json(report)
+    else:
+        print(report["text"])
+    return 0
+
+
+def add_parsers(sub: Subparsers) -> None:
+    """``render``."""
+    from robofarm.worker.presets import PRESETS
+
+    presets = sorted(PRESETS)
+    draw = sub.add_parser(
+        "render",
+        help="a still of a robot and a video of its gait (headless; prints the trial's fitness)",
+    )
+    draw.add_argument("file", nargs="?", help="genome JSON file, or - for standard input")
+    add_trial(draw, presets)
+    draw.add_argument("--run", type=positive_int, help="a stored robot's run (with --robot)")
+    draw.add_argument(
+        "--robot", type=seed_number, help="the stored robot's id, with its learned params"
+    )
+    add_db(draw)
+    draw.add_argument("--out", help="the still, PNG (default robot.png when there is no --video)")
+    draw.add_argument("--video", help="the gait over the whole trial, H.264 MP4")
+    draw.add_argument("--fps", type=_fps, default=30.0, help="video frames per second (30)")
+    draw.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (640x480)")
+    draw.add_argument(
+        "--camera",
+        choices=["track", "side", "top"],
+        default="track",
+        help="track: follows the core; side, top: fixed, framing the whole walk",
+    )
+    draw.add_argument("--json", action="store_true", help="print one JSON object, no bar")
+    draw.set_defaults(func=cmd_render)

@@ -11,17 +11,16 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable
 from datetime import UTC, datetime
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING
+
+from robofarm.cli.common import Subparsers, add_concurrent_runs, add_db, add_farm, positive_int
 
 if TYPE_CHECKING:
     from robofarm.db import SessionFactory, StudyRow
     from robofarm.experiments.studies import StudyProgress
 
-__all__ = ["add_study_parser"]
-
-ParserT = TypeVar("ParserT", bound=argparse.ArgumentParser)
+__all__ = ["add_parsers"]
 
 
 class _Error(ValueError):
@@ -29,7 +28,7 @@ class _Error(ValueError):
 
 
 def _sessions(url: str | None, *, create: bool) -> SessionFactory:
-    from robofarm.cli import _sessions as sessions
+    from robofarm.cli.common import sessions_for as sessions
 
     return sessions(url, create=create)
 
@@ -210,16 +209,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
     return 0
 
 
-def add_study_parser(
-    sub: argparse._SubParsersAction[ParserT],
-    *,
-    add_db: Callable[[argparse.ArgumentParser], None],
-    add_farm: Callable[[argparse.ArgumentParser], None],
-    add_concurrency: Callable[[argparse.ArgumentParser], None],
-    study_id: Callable[[str], int],
-) -> None:
-    """Register ``robofarm study`` with its subcommands; the shared ``--db`` and farm
-    options and the id type are ``robofarm.cli``'s, passed in so that both stay one."""
+def add_parsers(sub: Subparsers) -> None:
+    """``study`` with its subcommands."""
     study = sub.add_parser(
         "study", help="a study: factors x levels x seeds as runs, created, watched, resumed"
     )
@@ -231,19 +222,19 @@ def add_study_parser(
     create.set_defaults(func=cmd_create)
 
     status = ssub.add_parser("status", help="every study, or one's conditions and progress")
-    status.add_argument("study", nargs="?", type=study_id, help="study id (default: list them)")
+    status.add_argument("study", nargs="?", type=positive_int, help="study id (default: list them)")
     status.add_argument("--json", action="store_true", help="print JSON")
     add_db(status)
     status.set_defaults(func=cmd_status)
 
     cancel = ssub.add_parser("cancel", help="cancel every run of a study that has not ended")
-    cancel.add_argument("study", type=study_id, help="study id")
+    cancel.add_argument("study", type=positive_int, help="study id")
     add_db(cancel)
     cancel.set_defaults(func=cmd_cancel)
 
     resume = ssub.add_parser("resume", help="drive a study's unfinished runs in this process")
-    resume.add_argument("study", type=study_id, help="study id")
+    resume.add_argument("study", type=positive_int, help="study id")
     add_db(resume)
     add_farm(resume)
-    add_concurrency(resume)
+    add_concurrent_runs(resume)
     resume.set_defaults(func=cmd_resume)

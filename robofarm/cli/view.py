@@ -1,100 +1,35 @@
-"""``robofarm view``: MuJoCo's interactive viewer with the robot's controller running.
-
-An MJCF file opened in the viewer lies still, since the controller is not part of the
-model. Here the evaluating simulator itself drives the viewer, through a frame hook at
-60 frames per simulated second paced to the wall clock, so what moves on screen is the
-trial ``robofarm evaluate`` scores; at its end the trial starts again, until the window
-is closed or Ctrl-C (SIGINT) ends it the same way: the trials shown are reported, with no
-traceback from inside GLFW.
-"""
+"""``robofarm view``: the command and its flags (the viewer: ``cli.viewer``)."""
 
 from __future__ import annotations
 
-import os
-import signal
-import sys
-import threading
-import time
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+import argparse
 
-import mujoco
-
-from robofarm import robot
-from robofarm.worker.presets import PhysicsPreset
-from robofarm.worker.render import RenderError, frame_steps
-from robofarm.worker.simulation import Evaluation, FrameHook, simulator_for
-
-__all__ = ["FPS", "has_display", "view_command"]
-
-FPS = 60.0
+from robofarm.cli.common import Subparsers, add_trial, read_genome, read_params, trial_preset
 
 
-class _Closed(Exception):
-    """The window was closed mid-trial: ends the trial from inside the frame hook."""
+def cmd_view(args: argparse.Namespace) -> int:
+    from robofarm import robot
+    from robofarm.cli.viewer import view_command
+
+    genome = read_genome(args.file)
+    preset = trial_preset(args)
+    params = robot.parameters(genome)
+    if args.params is not None:
+        params = read_params(args.params, len(params))
+    trials = view_command(genome, params=params, preset=preset)
+    if trials:
+        print(f"fitness: {trials[-1].fitness:.4f} m ({len(trials)} trials shown)")
+    return 0
 
 
-def has_display() -> bool:
-    """Whether a window can open here (the viewer needs GLFW on a display)."""
-    if sys.platform != "linux":
-        return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+def add_parsers(sub: Subparsers) -> None:
+    """``view``."""
+    from robofarm.worker.presets import PRESETS
 
-
-@contextmanager
-def _interrupt_closes(closed: threading.Event) -> Iterator[None]:
-    """SIGINT sets ``closed`` instead of raising ``KeyboardInterrupt`` wherever the main
-    thread is (GLFW's calls included), in the main thread; elsewhere nothing changes."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, lambda *_: closed.set())
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
-def view_command(
-    genome: robot.Genome, *, params: Sequence[float], preset: PhysicsPreset
-) -> list[Evaluation]:
-    """Show trials until the window closes; the evaluations of those that finished."""
-    if not has_display():
-        raise RenderError(
-            "view: needs a display (DISPLAY is not set); headless, draw a video instead: "
-            "robofarm render GENOME --video gait.mp4"
-        )
-    import mujoco.viewer
-
-    sim = simulator_for(robot.develop(genome), preset)
-    steps = frame_steps(sim, FPS)
-    before = set(threading.enumerate())
-    try:
-        viewer = mujoco.viewer.launch_passive(sim.robot.model, sim.data)
-    except (RuntimeError, OSError) as error:
-        raise RenderError(f"view: cannot open MuJoCo's viewer: {error}") from None
-    # The viewer draws in a daemon thread of its own. Closed from here (Ctrl-C), it tears
-    # its window down in that thread; leaving before it has would let the interpreter's
-    # exit run glfwTerminate under it (an X error, a hang or a segfault), so it is waited for.
-    drawing = [t for t in threading.enumerate() if t not in before]
-    finished: list[Evaluation] = []
-    closed = threading.Event()
-    with _interrupt_closes(closed), viewer:
-        while viewer.is_running() and not closed.is_set():
-            started = time.perf_counter()
-
-            def show(_: int, data: mujoco.MjData, started: float = started) -> None:
-                if closed.is_set() or not viewer.is_running():
-                    raise _Closed
-                viewer.sync()
-                ahead = data.time - (time.perf_counter() - started)
-                if ahead > 0:
-                    time.sleep(ahead)
-
-            try:
-                finished.append(sim.evaluate(params, frames=FrameHook(steps=steps, on_frame=show)))
-            except _Closed:
-                break
-    for thread in drawing:
-        thread.join(timeout=10)
-    return finished
+    presets = sorted(PRESETS)
+    view = sub.add_parser(
+        "view", help="MuJoCo's interactive viewer with the controller running (needs a display)"
+    )
+    view.add_argument("file", help="genome JSON file, or - for standard input")
+    add_trial(view, presets)
+    view.set_defaults(func=cmd_view)

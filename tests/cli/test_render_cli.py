@@ -136,7 +136,7 @@ def test_view_drives_the_viewer_with_the_evaluating_simulator(
     a whole trial runs (its fitness is evaluate's), then the window 'closes' mid-trial."""
     import mujoco.viewer
 
-    from robofarm.cli import view as view_module
+    from robofarm.cli import viewer as view_module
     from robofarm.worker.presets import FAST
     from robofarm.worker.simulation import evaluate_genome
 

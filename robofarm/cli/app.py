@@ -1,0 +1,95 @@
+"""``robofarm``: the one command in front of every component.
+
+Bad input of any kind (a flag, a file, a genome) ends with exit code 2 and a single line
+naming what to fix; a traceback here would mean a bug in robofarm, not in the user's input.
+Each command group registers its own parser (``add_parsers`` of its module); this module
+only assembles them and maps the errors every command may meet to exit codes.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+from collections.abc import Sequence
+
+from sqlalchemy.exc import DatabaseError, OperationalError
+
+from robofarm.cli import (
+    bench,
+    budget,
+    evaluate,
+    genome,
+    node,
+    posthoc,
+    render,
+    report,
+    runs,
+    serve,
+    study,
+    view,
+)
+from robofarm.cli.common import USAGE_ERROR, Parser, UsageError, stopped_text
+
+
+def build_parser() -> Parser:
+    """The whole command line: every group's subcommands under one parser."""
+    parser = Parser(prog="robofarm", description=__doc__.splitlines()[0] if __doc__ else None)
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    genome.add_parsers(sub)
+    evaluate.add_parsers(sub)
+    render.add_parsers(sub)
+    view.add_parsers(sub)
+    runs.add_parsers(sub)
+    serve.add_parsers(sub)
+    report.add_parsers(sub)
+    study.add_parsers(sub)
+    posthoc.add_parsers(sub)
+    budget.add_parsers(sub)
+    node.add_parsers(sub)
+    bench.add_parsers(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    from robofarm import robot
+    from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
+    from robofarm.coordinator.stopping import Stopped, received
+    from robofarm.db.errors import TransientError
+
+    try:
+        result: int = args.func(args)
+    except (UsageError, robot.GenomeError, ValueError) as error:
+        sys.stderr.write(f"robofarm: error: {error}\n")
+        return USAGE_ERROR
+    except OperationalError as error:
+        reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
+        sys.stderr.write(f"robofarm: error: database: {reason}\n")
+        return 1
+    except DatabaseError as error:  # not a database at all (a corrupted or foreign file)
+        from robofarm.db.naming import shown
+
+        reason = str(error.orig).strip().splitlines()[0] if error.orig else str(error)
+        url = shown(getattr(args, "db", None))
+        sys.stderr.write(f"robofarm: error: database {url}: {reason}\n")
+        return USAGE_ERROR
+    except RunCancelled as error:
+        sys.stderr.write(f"robofarm: {error}\n")
+        return 0
+    except TransientError as error:  # the database stayed down past every retry
+        sys.stderr.write(f"robofarm: error: {str(error).splitlines()[0]}\n")
+        return 1
+    except (LeaseError, FarmError) as error:  # a state of the run or the farm, not a bug
+        sys.stderr.write(f"robofarm: error: {error}\n")
+        return 1
+    except Stopped as stop:  # SIGINT or SIGTERM while driving: leases released, Ray shut down
+        sys.stderr.write(stopped_text(stop, args) + "\n")
+        return 128 + stop.signum
+    except KeyboardInterrupt:
+        signum = received() or signal.SIGINT
+        sys.stderr.write(f"robofarm: stopped by {signal.Signals(signum).name}\n")
+        return 128 + signum
+    except BrokenPipeError:
+        return 0
+    return result
