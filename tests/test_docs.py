@@ -40,10 +40,11 @@ def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -
     ):
         assert needed in text, needed
     # The checks come last, in this order, after every set-up step.
-    assert steps[-4:] == [
+    assert steps[-5:] == [
         ".venv/bin/ruff check .",
         ".venv/bin/ruff format --check .",
         ".venv/bin/mypy",
+        ".venv/bin/lint-imports --no-cache  # the layers of docs/architecture.md",
         '.venv/bin/pytest "$@"',
     ]
 
@@ -88,3 +89,21 @@ def test_every_documented_command_is_one_the_cli_accepts() -> None:
             parser.parse_args(args)
         except SystemExit as error:
             raise AssertionError(f"{where}: `robofarm {command}` is refused") from error
+
+
+def test_the_architecture_doc_lists_the_layers_the_import_contract_enforces() -> None:
+    """docs/architecture.md's layer list is pyproject.toml's layers contract, in order, so
+    the picture a newcomer reads is the rule `lint-imports` checks."""
+    import tomllib
+
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    contracts = config["tool"]["importlinter"]["contracts"]
+    enforced = next(c["layers"] for c in contracts if c["type"] == "layers")
+    doc = (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8")
+    block = doc.split("<!-- layers:", 1)[1].split("<!-- /layers -->", 1)[0]
+    drawn = re.findall(r"^\d+\. `([^`]+)`", block, flags=re.M)
+    assert drawn == enforced
+    # Every component folder is in a layer: a new one must be placed in the picture.
+    folders = {p.name for p in (ROOT / "robofarm").iterdir() if p.is_symlink()} | {"cli"}
+    layered = {name.removeprefix("robofarm.") for layer in enforced for name in layer.split(" | ")}
+    assert layered == folders
