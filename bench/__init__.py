@@ -8,7 +8,8 @@ against the simulation's), ``diversity`` (both tree distances, timed), ``coordin
 scores against the paper's own code; ``paperreplay`` is the latter's version floor),
 ``learnref`` (the learner against bayes_opt; ``learnref_server`` runs in the reference's
 venv), ``render`` (a still's and a video's cost), ``api`` (the REST API under the
-dashboard's read load). ``common`` holds what several share.
+dashboard's read load), ``cli`` (how fast a read command answers). ``common`` holds
+what several share.
 
 Adding a benchmark to the command line is one entry in ``BENCHMARKS``. Each entry imports
 its module inside its callable, never here: the command line builds its parser from this
@@ -117,6 +118,12 @@ def _render(args: argparse.Namespace) -> dict[str, object]:
     return bench_render(repeats=args.repeats, video_seconds=duration, seed=args.seed)
 
 
+def _cli(args: argparse.Namespace) -> dict[str, object]:
+    from robofarm.bench.cli import bench_cli
+
+    return bench_cli(repeats=args.repeats)
+
+
 def _api(args: argparse.Namespace) -> dict[str, object]:
     from robofarm.bench.api import bench_api
 
@@ -144,6 +151,7 @@ BENCHMARKS: Mapping[str, Benchmark] = MappingProxyType(
             ),
             Benchmark("render", "seconds per still and per second of video at 640x480", _render),
             Benchmark("api", "the API's requests/s and latency under 20 dashboard clients", _api),
+            Benchmark("cli", "how fast `robofarm runs` and `--help` answer from a shell", _cli),
         )
     }
 )

@@ -1,5 +1,7 @@
-"""``robofarm run``, ``runs`` and ``resume``: driving and watching runs from a terminal
-(making one, config and row, is ``robofarm.coordinator.launch``)."""
+"""Driving runs: one run to its end (``robofarm run``, ``resume``), or every claimable run
+and job of a database (``robofarm coordinator``, ``serve``), with their progress shown as a
+bar per run on a terminal or a line per generation in a log. Making a run, config and row,
+is ``coordinator.launch``."""
 
 from __future__ import annotations
 
@@ -10,7 +12,6 @@ import time
 from collections.abc import Callable, Collection, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
-from datetime import datetime
 from typing import Any, Literal, TextIO
 
 from tqdm import tqdm
@@ -23,7 +24,7 @@ from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
 from robofarm.coordinator.stopping import Stopped, received, stop_on_signals, stopped
 from robofarm.coordinator.work import Work, claimable_work, drive_job, evaluable_here
-from robofarm.worker.stack import UNKNOWN, current_fingerprint
+from robofarm.worker.stack import current_fingerprint
 
 
 class ProgressBar:
@@ -202,79 +203,6 @@ def drive(
         "best": summary.best,
         "mean": summary.mean,
     }
-
-
-def _fingerprint(run: db.RunRow) -> str:
-    return run.fingerprint or UNKNOWN
-
-
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
-
-
-def runs_table(sessions: db.SessionFactory, *, db_option: str = "") -> str:
-    """The runs as a table; ``db_option`` (`` --db URL``, see ``robofarm.db.naming``) goes into
-    the hint of an empty database, so that the run it suggests lands in this one. The
-    ``physics`` column is the fingerprint of the stack each run is simulated with
-    (``unknown`` for runs recorded before stacks were); a run that makes no progress now
-    has the reason on the line under it."""
-    with sessions() as session:
-        rows = db.list_runs(session)
-    if not rows:
-        return f"no runs yet: start one with `robofarm run --preset quick{db_option}`"
-    # A study's runs show their study and condition (the factor levels); others a dash.
-    width = max([len("condition"), *(len(r.condition or "-") for r in rows)])
-    physics = max([len("physics"), *(len(_fingerprint(r)) for r in rows)])
-    lines = [
-        f"{'id':>4}  {'status':<9}  {'gen':>5}  {'evaluations':>11}  {'seed':>6}  "
-        f"{'study':>5}  {'condition':<{width}}  {'physics':<{physics}}  name"
-    ]
-    for r in rows:
-        study = "-" if r.study_id is None else str(r.study_id)
-        lines.append(
-            f"{r.id:>4}  {r.status:<9}  {r.generation:>5}  {r.evaluations:>11}  {r.seed:>6}  "
-            f"{study:>5}  {r.condition or '-':<{width}}  {_fingerprint(r):<{physics}}  "
-            f"{r.name or ''}".rstrip()
-        )
-        if r.waiting:
-            lines.append(f"{'':>4}  waiting: {_one_line(r.waiting)}")
-    return "\n".join(lines)
-
-
-def _time(moment: datetime | None) -> str | None:
-    return None if moment is None else moment.isoformat()
-
-
-def runs_json(sessions: db.SessionFactory) -> list[dict[str, Any]]:
-    """The runs as ``robofarm runs --json`` prints them, oldest first: identity, progress,
-    the best fitness so far (null before a completed generation), times (ISO 8601, UTC),
-    and the software that simulates each: ``stack`` as recorded (null for runs recorded
-    before stacks were), its ``fingerprint`` (``unknown`` then) and ``waiting``, why the
-    run makes no progress now (null when nothing holds it up)."""
-    with sessions() as session:
-        rows = db.list_runs(session)
-        best = db.best_so_far_of_runs(session, [r.id for r in rows])
-    return [
-        {
-            "id": r.id,
-            "name": r.name,
-            "status": r.status,
-            "seed": r.seed,
-            "study_id": r.study_id,
-            "condition": r.condition,
-            "generation": r.generation,
-            "evaluations": r.evaluations,
-            "best_so_far": best.get(r.id),
-            "created_at": _time(r.created_at),
-            "started_at": _time(r.started_at),
-            "finished_at": _time(r.finished_at),
-            "error": r.error,
-            "stack": r.stack,
-            "fingerprint": _fingerprint(r),
-            "waiting": r.waiting,
-        }
-        for r in rows
-    ]
 
 
 def serve_runs(

@@ -9,21 +9,35 @@ the whole upgrade so that nobody sees a half-created schema or trips over "table
 exists": ``BEGIN IMMEDIATE`` on SQLite (the file's write lock; the busy timeout makes the
 others wait), a transaction-scoped advisory lock on PostgreSQL. The lock is only taken when
 the database is not already at head, so a normal start-up never queues behind a writer.
+
+Alembic is loaded only to upgrade: whether a database is at head is one SELECT against
+``HEAD`` (kept equal to the newest script's revision by tests/db/test_migrations.py), so a
+command that only reads a current database, ``robofarm runs``, does not wait for Alembic.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from alembic import command
-from alembic.config import Config
-from alembic.runtime.migration import MigrationContext
-from alembic.script import ScriptDirectory
-from sqlalchemy import URL, Connection, Engine, text
+from sqlalchemy import URL, Connection, Engine, inspect, text
 
 from robofarm.db.engine import make_engine
 
-__all__ = ["MIGRATIONS_DIR", "alembic_config", "current_revision", "head_revision", "migrate"]
+if TYPE_CHECKING:
+    from alembic.config import Config
+
+__all__ = [
+    "HEAD",
+    "MIGRATIONS_DIR",
+    "alembic_config",
+    "current_revision",
+    "head_revision",
+    "migrate",
+]
+
+HEAD = "0005"
+"""The newest revision of ``db/migrations/versions``: the schema this code reads and writes."""
 
 MIGRATIONS_DIR = Path(__file__).resolve().with_name("migrations")
 _PG_MIGRATION_LOCK = 0x726F626F6661726D  # "robofarm" as a 64-bit advisory lock key
@@ -32,6 +46,8 @@ _PG_MIGRATION_LOCK = 0x726F626F6661726D  # "robofarm" as a 64-bit advisory lock 
 def alembic_config(connection: Connection | None = None) -> Config:
     """An Alembic config pointing at the packaged scripts; with ``connection``, env.py
     migrates through it (inside the caller's transaction) instead of opening its own."""
+    from alembic.config import Config
+
     config = Config()
     config.set_main_option("script_location", str(MIGRATIONS_DIR))
     config.attributes["connection"] = connection
@@ -39,7 +55,9 @@ def alembic_config(connection: Connection | None = None) -> Config:
 
 
 def head_revision() -> str:
-    """The revision the code expects the database to be at."""
+    """The revision the code expects the database to be at, as Alembic reads the scripts."""
+    from alembic.script import ScriptDirectory
+
     head = ScriptDirectory.from_config(alembic_config()).get_current_head()
     if head is None:  # only if the packaged scripts were removed
         raise RuntimeError(f"no Alembic revisions found in {MIGRATIONS_DIR}")
@@ -48,7 +66,17 @@ def head_revision() -> str:
 
 def current_revision(connection: Connection) -> str | None:
     """The database's revision, or None for an empty (never migrated) database."""
+    from alembic.runtime.migration import MigrationContext
+
     return MigrationContext.configure(connection).get_current_revision()
+
+
+def _stored_revision(connection: Connection) -> str | None:
+    """The revision in ``alembic_version`` by plain SQL (None: no such table, or empty)."""
+    if not inspect(connection).has_table("alembic_version"):
+        return None
+    row = connection.execute(text("SELECT version_num FROM alembic_version")).first()
+    return None if row is None else str(row[0])
 
 
 def _lock(connection: Connection) -> None:
@@ -70,13 +98,14 @@ def migrate(engine_or_url: Engine | str | URL | None = None) -> str:
     """
     own_engine = not isinstance(engine_or_url, Engine)
     engine = engine_or_url if isinstance(engine_or_url, Engine) else make_engine(engine_or_url)
-    head = head_revision()
     try:
         with engine.connect() as connection:
-            if current_revision(connection) == head:
+            if _stored_revision(connection) == HEAD:
                 connection.rollback()
-                return head
+                return HEAD
             connection.rollback()
+            from alembic import command
+
             _lock(connection)
             # Alembic re-reads the revision under the lock: if another process has just
             # finished the upgrade, this is a no-op.
@@ -85,4 +114,4 @@ def migrate(engine_or_url: Engine | str | URL | None = None) -> str:
     finally:
         if own_engine:
             engine.dispose()
-    return head
+    return HEAD

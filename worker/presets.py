@@ -18,7 +18,10 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Literal
 
-from robofarm.worker.terrain import TERRAINS, TerrainKind
+TerrainKind = Literal["rough", "flat"]
+"""The grounds a trial can run on (built by ``worker.terrain``): the paper's rough corridor
+and its flat strip. Named here, not in ``terrain``, so that reading a preset needs no numpy."""
+TERRAINS: tuple[str, ...] = ("rough", "flat")
 
 Integrator = Literal["Euler", "RK4", "implicit", "implicitfast"]
 INTEGRATORS: tuple[str, ...] = ("Euler", "RK4", "implicit", "implicitfast")

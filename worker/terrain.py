@@ -21,12 +21,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
 from robofarm.worker.perlin import pnoise2
+
+# The kinds are named in presets, which a run's config and the command line read without
+# numpy; re-exported here, where the grounds are built.
+from robofarm.worker.presets import TERRAINS, TerrainKind
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -138,10 +141,6 @@ def make_terrain(settings: TerrainSettings = TerrainSettings()) -> Terrain:
         heights[row, :] = settings.wall_height
     heights.setflags(write=False)
     return Terrain(settings=settings, heights=heights)
-
-
-TerrainKind = Literal["rough", "flat"]
-TERRAINS: tuple[str, ...] = ("rough", "flat")
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,8 +12,6 @@ import signal
 import sys
 from collections.abc import Sequence
 
-from sqlalchemy.exc import DatabaseError, OperationalError
-
 from robofarm.cli import (
     bench,
     budget,
@@ -28,7 +26,7 @@ from robofarm.cli import (
     study,
     view,
 )
-from robofarm.cli.common import USAGE_ERROR, Parser, UsageError, stopped_text
+from robofarm.cli.common import USAGE_ERROR, Parser, stopped_text
 
 
 def build_parser() -> Parser:
@@ -53,14 +51,15 @@ def build_parser() -> Parser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    from robofarm import robot
+    from sqlalchemy.exc import DatabaseError, OperationalError
+
     from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled
     from robofarm.coordinator.stopping import Stopped, received
     from robofarm.db.errors import TransientError
 
     try:
         result: int = args.func(args)
-    except (UsageError, robot.GenomeError, ValueError) as error:
+    except ValueError as error:  # UsageError, a GenomeError, a config's ValidationError
         sys.stderr.write(f"robofarm: error: {error}\n")
         return USAGE_ERROR
     except OperationalError as error:

@@ -22,6 +22,7 @@ from robofarm.cli.common import (
     seed_number,
     sessions_for,
 )
+from robofarm.cli.listing import STATES
 
 if TYPE_CHECKING:
     from robofarm.db import RunRow, SessionFactory
@@ -226,13 +227,13 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
 def cmd_runs(args: argparse.Namespace) -> int:
     sessions = sessions_for(args.db, create=False)
-    from robofarm.coordinator.driving import runs_json, runs_table
+    from robofarm.cli.listing import runs_json, runs_table
     from robofarm.db.naming import db_option
 
     if args.json:
-        print_json(runs_json(sessions))
+        print_json(runs_json(sessions, state=args.status))
     else:
-        print(runs_table(sessions, db_option=db_option(args.db)))
+        print(runs_table(sessions, db_option=db_option(args.db), state=args.status))
     return 0
 
 
@@ -278,11 +279,20 @@ def add_parsers(sub: Subparsers) -> None:
     add_db(cancel)
     cancel.set_defaults(func=cmd_cancel)
 
-    runs = sub.add_parser("runs", help="list the runs in the database")
+    runs = sub.add_parser(
+        "runs",
+        help="list the runs in the database: state, progress, best fitness, physics, times",
+    )
     add_db(runs)
     runs.add_argument(
         "--json",
         action="store_true",
         help="print a JSON list of the runs, each with its stack, fingerprint and waiting note",
+    )
+    runs.add_argument(
+        "--status",
+        choices=STATES,
+        help="only runs in this state (running: a coordinator drives it now; stopped: "
+        "nothing does, resumable; default: every run)",
     )
     runs.set_defaults(func=cmd_runs)

@@ -36,6 +36,7 @@ def test_the_bench_choices_are_the_registry() -> None:
         "learn-reference",
         "render",
         "api",
+        "cli",
     ]
     for name, benchmark in BENCHMARKS.items():
         assert benchmark.name == name and benchmark.help and "\n" not in benchmark.help
@@ -147,3 +148,17 @@ def test_learn_reference_refuses_a_python_that_is_not_there(
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert err.startswith("robofarm: error: reference_python:") and err.count("\n") == 1
+
+
+def test_bench_cli_times_the_listing_and_names_what_it_loaded() -> None:
+    """The benchmark behind the listing's speed goal: it must run the real command (a
+    database with runs), and a listing that loads the learner or MuJoCo shows up in it."""
+    from robofarm.bench.cli import HEAVY, bench_cli
+
+    report = bench_cli(repeats=1, runs=3)
+    listing = report["robofarm_runs"]
+    assert isinstance(listing, dict) and listing["median_s"] > 0
+    assert report["runs_loaded_heavy"] == []  # neither MuJoCo nor Ray, the learner, Alembic
+    assert {"mujoco", "skopt", "alembic"} <= set(HEAVY)
+    goal = report["goal_runs_under_s"]
+    assert isinstance(goal, dict) and goal["met"] == (goal["median_s"] < goal["goal"])

@@ -1,5 +1,7 @@
-"""``robofarm runs``: the table and ``--json`` show each run's physics, its stack's
-fingerprint (``unknown`` for a run recorded without one), and why a run is waiting."""
+"""``robofarm runs``: the table and ``--json`` show each run's state as it is (running only
+under a live lease, stopped when nothing drives it), its best fitness, its physics, its
+stack's fingerprint (``unknown`` for a run recorded without one), its times, and why a run
+is waiting; ``--status`` picks one state."""
 
 from __future__ import annotations
 
@@ -64,9 +66,17 @@ def test_the_table_shows_the_fingerprint_or_unknown_and_the_waiting_note(
     url, recorded = _database(tmp_path)
     lines = _out(capsys, "runs", "--db", url).splitlines()
     header, first, note, second = lines
-    assert header.split()[-2:] == ["physics", "name"]
-    assert first.split()[-2:] == [recorded["fingerprint"], "stacked"]
-    assert second.split()[-2:] == ["unknown", "old"]
+    assert header.split() == [
+        "id", "state", "gen", "evaluations", "best", "seed", "study", "condition", "physics",
+        "started", "elapsed", "name",
+    ]  # fmt: skip
+    # Never started: no generation yet (not -1), no start, no elapsed time.
+    assert first.split() == [
+        "1", "queued", "-", "0", "0.2500", "5", "-", "-", recorded["fingerprint"], "-", "-",
+        "stacked",
+    ]  # fmt: skip
+    assert second.split()[-4:] == ["unknown", "-", "-", "old"]
+    assert second.split()[4] == "-"  # no completed generation: no best yet
     assert note.strip() == f"waiting: {WAITING}"  # one line, under its run
     # The column lines up: each value starts where its header does.
     column = header.index("physics")
@@ -102,3 +112,60 @@ def test_json_of_an_empty_database_is_an_empty_list(
     engine.dispose()
     assert json.loads(_out(capsys, "runs", "--json", "--db", url)) == []
     assert _out(capsys, "runs", "--db", url).startswith("no runs yet")
+
+
+def _claimed(url: str, run_id: int, *, ttl: float, released: bool = False) -> None:
+    """Run ``run_id`` as a coordinator leaves it: claimed (``running``, started), its lease
+    live for ``ttl`` seconds, or given back (Ctrl-C) with ``released``."""
+    engine = db.make_engine(url)
+    try:
+        with db.session_factory(engine)() as session:
+            assert db.claim_run(session, run_id, "host:1:x", ttl)
+            if released:
+                assert db.release_lease(session, run_id, "host:1:x")
+            session.commit()
+    finally:
+        engine.dispose()
+
+
+def test_a_run_nothing_drives_is_stopped_not_running(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url, _ = _database(tmp_path)
+    _claimed(url, 1, ttl=600.0)
+    _claimed(url, 2, ttl=600.0, released=True)
+    runs = json.loads(_out(capsys, "runs", "--json", "--db", url))
+    assert [(r["status"], r["state"]) for r in runs] == [
+        ("running", "running"),
+        ("running", "stopped"),  # stored as running, but its coordinator let go
+    ]
+    assert all(r["started_at"] is not None and r["elapsed_s"] >= 0 for r in runs)
+    table = _out(capsys, "runs", "--db", url).splitlines()
+    assert [line.split()[1] for line in table[1:] if not line.lstrip().startswith("waiting")] == [
+        "running",
+        "stopped",
+    ]
+    started = table[1].split()[9:11]
+    assert datetime.strptime(" ".join(started), "%Y-%m-%d %H:%M")  # a readable start time
+
+
+def test_status_lists_only_runs_in_that_state(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url, _ = _database(tmp_path)
+    _claimed(url, 2, ttl=600.0, released=True)
+    stopped = json.loads(_out(capsys, "runs", "--json", "--status", "stopped", "--db", url))
+    assert [r["id"] for r in stopped] == [2]
+    queued = _out(capsys, "runs", "--status", "queued", "--db", url).splitlines()
+    assert [line.split()[0] for line in queued[1:] if not line.lstrip().startswith("w")] == ["1"]
+    assert _out(capsys, "runs", "--status", "finished", "--db", url).strip() == "no finished runs"
+
+
+def test_status_refuses_a_state_that_does_not_exist(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    url, _ = _database(tmp_path)
+    with pytest.raises(SystemExit) as exit_:
+        main(["runs", "--status", "paused", "--db", url])
+    assert exit_.value.code == 2
+    assert "invalid choice: 'paused'" in capsys.readouterr().err

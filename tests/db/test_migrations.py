@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from multiprocessing.pool import Pool
@@ -132,3 +134,26 @@ def test_in_memory_sqlite_migrates(url: str) -> None:
     db.migrate(engine)
     assert set(inspect(engine).get_table_names()) == TABLES
     engine.dispose()
+
+
+def test_the_head_a_current_database_is_checked_against_is_the_newest_script() -> None:
+    """``migrate`` decides "already current" by comparing with ``HEAD`` without Alembic; a
+    new migration script must move it, or databases would never be upgraded to it."""
+    from robofarm.db.migration import HEAD
+
+    assert db.head_revision() == HEAD
+
+
+def test_a_current_database_is_opened_without_loading_alembic(blank_url: str) -> None:
+    """Reading a current database (``robofarm runs``) must not pay for Alembic's import."""
+    db.migrate(blank_url)
+    code = (
+        "import sys\n"
+        "from robofarm import db\n"
+        f"db.migrate({blank_url!r})\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'alembic'))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.strip() == "[]"
