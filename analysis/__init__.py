@@ -11,8 +11,9 @@ ids), ``frames`` (the database as tidy pandas frames, ``robofarm.analysis.load(u
 analyses of one's own; ``pip install robofarm[analysis]``), ``conditions`` (grouping runs
 by the config keys that vary), ``stats`` (means, confidence intervals, interpolation onto
 evaluation counts), ``compare`` (Mann-Whitney U and Vargha-Delaney A12 at the end),
-``svg`` (line charts), ``figures`` (the paper's four), ``table`` (``generations.csv``),
-``summary`` (``summary.md``), ``report`` (writing it all).
+``figures`` (the paper's curves, an SVG each), ``plots`` (its four panels, and how every
+figure is written), ``table`` (``generations.csv``), ``summary`` (``summary.md``),
+``report`` (writing it all).
 
 ``robofarm.analysis.load`` is the function (``frames.load``), which hides the module of
 the same name as an attribute; ``from robofarm.analysis.load import ...`` still reaches
@@ -69,7 +70,6 @@ from robofarm.analysis.stats import (
     value_at_evaluations,
     value_at_generation,
 )
-from robofarm.analysis.svg import Series, line_chart
 from robofarm.analysis.table import generations_csv
 
 __all__ = [
@@ -88,7 +88,6 @@ __all__ = [
     "Figure",
     "Frames",
     "RunData",
-    "Series",
     "WrittenReport",
     "a12",
     "build_report",
@@ -103,7 +102,6 @@ __all__ = [
     "generations_csv",
     "group_conditions",
     "interpolate",
-    "line_chart",
     "load",
     "load_dataset",
     "load_runs",

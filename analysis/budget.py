@@ -19,17 +19,16 @@ group's mean relative performance is at least 0.5 (None where it never is).
 
 from __future__ import annotations
 
-import io
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Final
 
-import matplotlib as mpl
 import numpy as np
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from robofarm import db
+from robofarm.analysis.plots import figure_bytes
 
 __all__ = [
     "BUDGET_FILES",
@@ -223,14 +222,4 @@ def budget_figure(study: BudgetStudy) -> Figure:
 def budget_files(study: BudgetStudy) -> dict[str, bytes]:
     """``budget.pdf``, ``.png`` and ``.svg``, byte-identical for the same data."""
     figure = budget_figure(study)
-    out: dict[str, bytes] = {}
-    with mpl.rc_context({"svg.hashsalt": "robofarm", "svg.fonttype": "none"}):
-        for name, metadata in (
-            ("budget.pdf", {"CreationDate": None, "ModDate": None}),
-            ("budget.png", {"Software": None}),
-            ("budget.svg", {"Date": None}),
-        ):
-            buffer = io.BytesIO()
-            figure.savefig(buffer, format=name.rsplit(".", 1)[1], metadata=metadata, dpi=150)
-            out[name] = buffer.getvalue()
-    return out
+    return {name: figure_bytes(figure, name.rsplit(".", 1)[1]) for name in BUDGET_FILES}

@@ -33,7 +33,16 @@ from robofarm.analysis.conditions import Condition, format_value
 from robofarm.analysis.load import FloatArray
 from robofarm.analysis.stats import Band, evaluation_grid, over_evaluations, over_generations
 
-__all__ = ["BANDS", "PANELS", "PLOT_FILES", "BandKind", "Panel", "paper_figure", "plot_files"]
+__all__ = [
+    "BANDS",
+    "PANELS",
+    "PLOT_FILES",
+    "BandKind",
+    "Panel",
+    "figure_bytes",
+    "paper_figure",
+    "plot_files",
+]
 
 BandKind = Literal["std", "ci"]
 BANDS: Final[tuple[BandKind, ...]] = ("std", "ci")
@@ -174,18 +183,30 @@ def paper_figure(conditions: Sequence[Condition], *, band: BandKind = "std") -> 
     return figure
 
 
+_METADATA: Final[dict[str, dict[str, str | None]]] = {
+    "pdf": {"CreationDate": None, "ModDate": None},
+    "png": {"Software": None},
+    "svg": {"Date": None},
+}
+"""Per format, the metadata matplotlib would fill with the time or its version: left out,
+so that a file changes only when its data does."""
+
+
+def figure_bytes(figure: Figure, format: str) -> bytes:
+    """``figure`` as a ``pdf``, ``png`` or ``svg`` file, byte-identical for the same figure:
+    every figure of the report and of ``robofarm budget-report`` is written here. The SVG's
+    ids come from a fixed salt instead of a random one, and its text stays text
+    (``svg.fonttype`` none), so that a label can be searched and the file stays small."""
+    if format not in _METADATA:
+        raise ValueError(f"format: must be one of {', '.join(_METADATA)}, got {format!r}")
+    buffer = io.BytesIO()
+    with mpl.rc_context({"svg.hashsalt": "robofarm", "svg.fonttype": "none"}):
+        figure.savefig(buffer, format=format, metadata=_METADATA[format], dpi=150)
+    return buffer.getvalue()
+
+
 def plot_files(conditions: Sequence[Condition], *, band: BandKind = "std") -> dict[str, bytes]:
     """``figure.pdf``, ``figure.png`` and ``figure.svg``: the same figure, byte-identical
-    for the same data (no timestamps, a fixed SVG id salt)."""
+    for the same data (``figure_bytes``)."""
     figure = paper_figure(conditions, band=band)
-    out: dict[str, bytes] = {}
-    with mpl.rc_context({"svg.hashsalt": "robofarm", "svg.fonttype": "none"}):
-        for name, metadata in (
-            ("figure.pdf", {"CreationDate": None, "ModDate": None}),
-            ("figure.png", {"Software": None}),
-            ("figure.svg", {"Date": None}),
-        ):
-            buffer = io.BytesIO()
-            figure.savefig(buffer, format=name.rsplit(".", 1)[1], metadata=metadata, dpi=150)
-            out[name] = buffer.getvalue()
-    return out
+    return {name: figure_bytes(figure, name.rsplit(".", 1)[1]) for name in PLOT_FILES}

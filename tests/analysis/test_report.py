@@ -8,12 +8,13 @@ from pathlib import Path
 import pytest
 
 from robofarm.analysis import REPORT_FILES, write_report
+from robofarm.analysis.figures import series_gid
 from robofarm.analysis.robots import ROBOTS_FILE
 from robofarm.cli import main
 from tests.analysis.conftest import LABELS, build_study
 from tests.conftest import run_cli
 
-NS = {"svg": "http://www.w3.org/2000/svg"}
+SVG = "{http://www.w3.org/2000/svg}"
 
 
 def _files(directory: Path) -> dict[str, bytes]:
@@ -21,12 +22,19 @@ def _files(directory: Path) -> dict[str, bytes]:
 
 
 def _lines(svg: bytes) -> dict[str, int]:
-    """Points of each condition's polyline, by label."""
+    """Points of each condition's line, by label: the SVG is well-formed, the legend
+    names the conditions in their order, and each line is one path in the group of its
+    condition's gid."""
     root = ET.fromstring(svg)
+    texts = ["".join(t.itertext()) for t in root.iter(f"{SVG}text")]
+    labels = [label for label in LABELS if label in texts]
     found = {}
-    for group in root.findall("svg:g[@class='series']", NS):
-        (line,) = group.findall("svg:polyline", NS)
-        found[group.attrib["data-label"]] = len(line.attrib["points"].split())
+    for index, label in enumerate(labels):
+        group = root.find(f".//{SVG}g[@id='{series_gid(index)}']")
+        assert group is not None, label
+        (line,) = group.findall(f"{SVG}path")
+        found[label] = sum(line.attrib["d"].count(c) for c in "ML")
+    assert root.find(f".//{SVG}g[@id='{series_gid(len(labels))}']") is None  # no other line
     return found
 
 
