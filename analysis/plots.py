@@ -8,7 +8,8 @@ not as lines that would invent values between generations. Axes start at 0, so t
 curves of different conditions are compared by height, not by a zoomed-in offset. Each
 condition runs to its own end (without learning a run goes 30 times as many generations
 for the same budget); the last point every condition reaches, where the tests are made,
-is marked, and each curve's end value is written beside it.
+is marked, and each curve's end value is written beside it, the axes widened to the
+right and up where the label would otherwise run over their frame.
 
 Written as PDF (for a paper), PNG (for a screen) and SVG (for the web), all from one
 ``matplotlib.figure.Figure`` (no pyplot, no global state), with their timestamps left out
@@ -26,7 +27,9 @@ from typing import Final, Literal
 import matplotlib as mpl
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.text import Annotation
 
 from robofarm.analysis.compare import Axis, common_end
 from robofarm.analysis.conditions import Condition, format_value
@@ -120,8 +123,13 @@ def _spread(band: Band, kind: BandKind) -> tuple[FloatArray, FloatArray]:
     return band.mean - spread, band.mean + spread
 
 
-def _draw(ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKind) -> None:
+def _draw(
+    ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKind
+) -> list[Annotation]:
+    """The panel's curves and bands; the labels written beside the curves' ends and the
+    common end's, which ``_keep_inside`` fits into the axes once the layout is known."""
     colours = mpl.color_sequences["tab10"]
+    labels: list[Annotation] = []
     for index, condition in enumerate(conditions):
         band = _band(condition, panel)
         keep = np.isfinite(band.mean)
@@ -136,7 +144,7 @@ def _draw(ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKin
         else:
             ax.plot(x, mean, color=colour, label=readable_label(condition))
         ax.fill_between(x, low, high, color=colour, alpha=0.2, linewidth=0, step=step)
-        ax.annotate(
+        end_label = ax.annotate(
             f"{mean[-1]:.3g}",
             (float(x[-1]), float(mean[-1])),
             xytext=(3, 0),
@@ -145,11 +153,12 @@ def _draw(ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKin
             fontsize=7,
             va="center",
         )
+        labels.append(end_label)
     runs = [run for condition in conditions for run in condition.runs]
     end = common_end(runs, panel.metric, panel.axis)
     if math.isfinite(end) and end > 0:
         ax.axvline(end, color="0.4", linestyle="--", linewidth=0.8)
-        ax.annotate(
+        common = ax.annotate(
             "common end",
             (end, 1.0),
             xycoords=("data", "axes fraction"),
@@ -158,12 +167,62 @@ def _draw(ax: Axes, conditions: Sequence[Condition], panel: Panel, kind: BandKin
             fontsize=7,
             color="0.3",
         )
+        labels.append(common)
     ax.set_xlim(left=0)
     ax.set_ylim(bottom=0)
     ax.set_title(panel.title, fontsize=10)
     ax.set_xlabel("generation" if panel.axis == "generation" else "function evaluations")
     ax.set_ylabel(panel.y_label)
     ax.grid(True, linewidth=0.3)
+    return labels
+
+
+_PAD_POINTS: Final = 2.0
+
+
+def _keep_inside(figure: Figure, labels: dict[Axes, list[Annotation]]) -> None:
+    """Widen each axes to the right and up until the labels beside the curves' ends (and
+    the common end's) lie inside it: the last value of the longest curve sits at the right
+    edge and the highest at the top, where a label would otherwise run over the frame,
+    into the next panel. A label is measured in pixels but placed in data, so the limit
+    that brings it in is solved for, with the layout redone after each widening (tick
+    labels may change the axes' size). The floor stays at 0: a label hanging below it
+    (a value of 0) is lifted instead."""
+    canvas = FigureCanvasAgg(figure)
+    for _ in range(4):
+        figure.draw_without_rendering()
+        renderer = canvas.get_renderer()
+        changed = False
+        pad = _PAD_POINTS * figure.dpi / 72.0
+        for ax, texts in labels.items():
+            box = ax.get_window_extent(renderer)
+            (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+            right, top = x1, y1
+            for text in texts:
+                extent = text.get_window_extent(renderer)
+                anchor_x = float(ax.transData.transform((text.xy[0], y0))[0])
+                reach = extent.x1 - anchor_x
+                if extent.x1 > box.x1 - pad and box.width - pad - reach > 0:
+                    share = (anchor_x - box.x0) / (box.width - pad - reach)
+                    right = max(right, x0 + (x1 - x0) * share)
+                if text.xycoords != "data":
+                    continue  # the common end hangs from the top of the axes
+                anchor_y = float(ax.transData.transform(text.xy)[1])
+                rise = extent.y1 - anchor_y
+                if extent.y1 > box.y1 - pad and box.height - pad - rise > 0:
+                    share = (anchor_y - box.y0) / (box.height - pad - rise)
+                    top = max(top, y0 + (y1 - y0) * share)
+                if extent.y0 < box.y0 + pad:
+                    dx, dy = text.xyann
+                    lift = (box.y0 + pad - extent.y0) * 72.0 / figure.dpi
+                    text.xyann = (dx, dy + lift)
+                    changed = True
+            if right > x1 or top > y1:
+                ax.set_xlim(x0, right)
+                ax.set_ylim(y0, top)
+                changed = True
+        if not changed:
+            return
 
 
 def paper_figure(conditions: Sequence[Condition], *, band: BandKind = "std") -> Figure:
@@ -174,12 +233,14 @@ def paper_figure(conditions: Sequence[Condition], *, band: BandKind = "std") -> 
         raise ValueError("conditions: need at least one condition")
     figure = Figure(figsize=(11, 8), layout="constrained")
     axes = figure.subplots(2, 2)
-    for ax, panel in zip(axes.flat, PANELS, strict=True):
-        _draw(ax, conditions, panel, band)
+    written = {
+        ax: _draw(ax, conditions, panel, band) for ax, panel in zip(axes.flat, PANELS, strict=True)
+    }
     handles, labels = axes.flat[0].get_legend_handles_labels()
     spread = "± one standard deviation" if band == "std" else "95 % confidence interval"
     figure.legend(handles, labels, loc="outside lower center", ncols=min(len(labels), 4))
     figure.suptitle(f"Mean of each condition's runs, {spread}", fontsize=11)
+    _keep_inside(figure, written)
     return figure
 
 

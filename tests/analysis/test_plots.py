@@ -1,4 +1,5 @@
-"""The paper's four-panel figure (matplotlib objects, not pixels) and its three files."""
+"""The paper's four-panel figure (matplotlib objects and their extents as drawn, not
+pixels) and its three files."""
 
 from __future__ import annotations
 
@@ -7,7 +8,9 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 import pytest
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import FillBetweenPolyCollection, PolyCollection
+from matplotlib.transforms import Bbox
 
 from robofarm.analysis import RunData, group_conditions
 from robofarm.analysis.plots import PANELS, paper_figure, plot_files, readable_label
@@ -97,3 +100,47 @@ def test_the_files_are_a_pdf_a_png_and_an_svg_and_repeat_exactly() -> None:
     assert root.tag == "{http://www.w3.org/2000/svg}svg"
     assert b"learning 30" in files["figure.svg"]  # text kept as text
     assert plot_files(group_conditions(_runs())) == files
+
+
+def _outside(inner: Bbox, outer: Bbox) -> bool:
+    slack = 0.5  # pixels: rounding, not a visible overlap
+    return (
+        inner.x0 < outer.x0 - slack
+        or inner.y0 < outer.y0 - slack
+        or inner.x1 > outer.x1 + slack
+        or inner.y1 > outer.y1 + slack
+    )
+
+
+@pytest.mark.parametrize("dpi", [100, 150])  # the canvas's and the files'
+def test_end_labels_and_every_text_stay_inside(dpi: int) -> None:
+    runs = _runs()
+    # long end values at the right edge, and a diversity of 0 at the axes' floor
+    runs = [
+        dataclasses.replace(
+            run,
+            best_so_far=run.best_so_far * 123_456.789,
+            diversity_paper=np.zeros_like(run.diversity_paper),
+        )
+        for run in runs
+    ]
+    for conditions in (group_conditions(runs), group_conditions(_runs())):
+        figure = paper_figure(conditions)
+        figure.set_dpi(dpi)
+        canvas = FigureCanvasAgg(figure)
+        figure.draw_without_rendering()
+        renderer = canvas.get_renderer()
+        whole = figure.bbox
+        for ax in figure.axes:
+            box = ax.get_window_extent(renderer)
+            assert ax.texts, "end labels and the common end are written"
+            for text in ax.texts:
+                extent = text.get_window_extent(renderer)
+                assert not _outside(extent, box), (ax.get_title(), text.get_text())
+            # all that the axes draw (ticks, their labels, the titles) is in the figure
+            tight = ax.get_tightbbox(renderer)
+            assert tight is not None and not _outside(tight, whole), ax.get_title()
+        # and so is everything else: the title, the legend
+        assert not _outside(
+            figure.get_tightbbox(renderer).transformed(figure.dpi_scale_trans), whole
+        )
