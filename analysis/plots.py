@@ -188,18 +188,17 @@ def _keep_inside(figure: Figure, labels: dict[Axes, list[Annotation]]) -> None:
     that brings it in is solved for, with the layout redone after each widening (tick
     labels may change the axes' size). The floor stays at 0: a label hanging below it
     (a value of 0) is lifted instead."""
-    canvas = FigureCanvasAgg(figure)
+    FigureCanvasAgg(figure)  # measured as drawn: by Agg, which also draws the PNG
     for _ in range(4):
         figure.draw_without_rendering()
-        renderer = canvas.get_renderer()
         changed = False
         pad = _PAD_POINTS * figure.dpi / 72.0
         for ax, texts in labels.items():
-            box = ax.get_window_extent(renderer)
+            box = ax.get_window_extent()
             (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
             right, top = x1, y1
             for text in texts:
-                extent = text.get_window_extent(renderer)
+                extent = text.get_window_extent()
                 anchor_x = float(ax.transData.transform((text.xy[0], y0))[0])
                 reach = extent.x1 - anchor_x
                 if extent.x1 > box.x1 - pad and box.width - pad - reach > 0:
