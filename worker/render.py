@@ -44,8 +44,10 @@ __all__ = [
     "View",
     "check_gl",
     "frame_steps",
+    "make_renderer",
     "render_still",
     "render_video",
+    "start_data",
 ]
 
 Camera = Literal["track", "side", "top"]
@@ -171,7 +173,9 @@ def check_gl() -> None:
         raise RenderError(f"cannot render: {problem}")
 
 
-def _renderer(model: mujoco.MjModel, view: View) -> mujoco.Renderer:
+def make_renderer(model: mujoco.MjModel, view: View) -> mujoco.Renderer:
+    """MuJoCo's offscreen renderer for ``view``'s size, after checking OpenGL can load (the
+    report's robots figure aims its own camera through it)."""
     check_gl()
     # The offscreen buffer is part of the model's visual options, which no physics reads.
     model.vis.global_.offwidth = max(model.vis.global_.offwidth, view.width)
@@ -189,12 +193,12 @@ class _Painter:
 
     def __init__(self, sim: Simulator, view: View, *, end: FloatArray | None) -> None:
         self.sim, self.view, self.end = sim, view, end
-        start = _start_data(sim)
+        start = start_data(sim)
         core = sim.robot.core_body
         self.start: FloatArray = start.xpos[core].copy()
         self.radius = _robot_radius(sim.robot.model, start, core)
         self.path: list[FloatArray] = []
-        self.renderer = _renderer(sim.robot.model, view)
+        self.renderer = make_renderer(sim.robot.model, view)
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
 
@@ -280,7 +284,7 @@ def _add_geom(
     return geom
 
 
-def _start_data(sim: Simulator) -> mujoco.MjData:
+def start_data(sim: Simulator) -> mujoco.MjData:
     """The robot at its start, positions computed, in data of its own (the simulator's
     may be mid-trial, and v1 computes none before its first step)."""
     model = sim.robot.model
@@ -316,7 +320,7 @@ def render_still(sim: Simulator, *, out: Path | str, view: View) -> Still:
     started = time.perf_counter()
     painter = _Painter(sim, view, end=None)
     try:
-        image = painter.draw(_start_data(sim))
+        image = painter.draw(start_data(sim))
     finally:
         painter.close()
     path = Path(out)
@@ -345,7 +349,7 @@ def render_video(
     first = sim.evaluate(params)
     end: FloatArray = sim.data.xpos[sim.robot.core_body].copy()
     if sim.robot.model.nu == 0:
-        end = _start_data(sim).xpos[sim.robot.core_body].copy()
+        end = start_data(sim).xpos[sim.robot.core_body].copy()
     steps = frame_steps(sim, view.fps)
     path = Path(out)
     painter = _Painter(sim, view, end=end)
@@ -374,12 +378,12 @@ def render_video(
 
             def on_frame(k: int, data: mujoco.MjData) -> None:
                 nonlocal drawn
-                writer.append_data(painter.draw(_start_data(sim) if steps[k] == 0 else data))
+                writer.append_data(painter.draw(start_data(sim) if steps[k] == 0 else data))
                 drawn += 1
                 tick()
 
             if sim.robot.model.nu == 0:
-                still = painter.draw(_start_data(sim))
+                still = painter.draw(start_data(sim))
                 for _ in steps:
                     writer.append_data(still)
                     drawn += 1
