@@ -56,7 +56,9 @@ def sqlite_url(tmp_path) -> str:  # type: ignore[no-untyped-def]
 @pytest.fixture
 def postgres_url() -> Iterator[str]:
     if not postgres_server_up():
-        pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
+        pytest.fail(
+            f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see CONTRIBUTING.md)"
+        )
     name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
     # No pooled connection: the server may restart in between (test_postgres_restart).
     admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)

@@ -104,7 +104,7 @@ class PhysicsPreset:
 
 
 PAPER = PhysicsPreset(name="paper", integrator="RK4", timestep=0.001)
-# Derived again from the paper's model with `robofarm bench fidelity` (README, "Figures"): on
+# Derived again from the paper's model with `robofarm bench fidelity` (docs/benchmarks.md): on
 # its 60 robots (seed 0) the floor rho(paper, paper shifted 1 mm) is 0.925 (the paper's model
 # is far less chaotic than v1: smoother ground, the start on flat ground); Euler at 1.25 ms
 # without bracket contacts reaches 0.937 at 5.2x the speed of paper. Below the floor: Euler

@@ -216,7 +216,9 @@ def add_parsers(sub: Subparsers) -> None:
     )
     ssub = study.add_subparsers(dest="study_command", required=True)
     create = ssub.add_parser("create", help="queue every run of a design (no Ray is started)")
-    create.add_argument("file", nargs="?", help="the design, a TOML file (see README: Studies)")
+    create.add_argument(
+        "file", nargs="?", help="the design, a TOML file (see docs/guide.md, Studies)"
+    )
     create.add_argument("--preset", help="a shipped design instead: paper-study")
     add_db(create)
     create.set_defaults(func=cmd_create)

@@ -191,7 +191,9 @@ def frames_postgres_url() -> Iterator[str]:
     from tests.conftest import POSTGRES_ADMIN, postgres_server_up
 
     if not postgres_server_up():
-        pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
+        pytest.fail(
+            f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see CONTRIBUTING.md)"
+        )
     name = f"robofarm_frames_{uuid.uuid4().hex[:10]}"
     # No pooled connection: the server may restart in between (test_postgres_restart).
     admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)

@@ -92,7 +92,9 @@ def fresh_postgres_url() -> Iterator[str]:
     """Like conftest's ``postgres_url``, but its admin connections are never pooled: a
     pooled one would be dead after the restart and fail the teardown's DROP DATABASE."""
     if not postgres_server_up():
-        pytest.fail(f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see README)")
+        pytest.fail(
+            f"PostgreSQL is not reachable at {POSTGRES_ADMIN}: start it (see CONTRIBUTING.md)"
+        )
     name = f"robofarm_t_{uuid.uuid4().hex[:10]}"
     admin = create_engine(POSTGRES_ADMIN, isolation_level="AUTOCOMMIT", poolclass=NullPool)
     with admin.connect() as conn:
