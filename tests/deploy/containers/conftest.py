@@ -68,6 +68,9 @@ def pytest_terminal_summary(terminalreporter: Any) -> None:
     built: Images | None = STAGE.get("images")
     if built is not None:
         terminalreporter.write_line(built.summary())
+    upstream: Images | None = STAGE.get("upstream")
+    if upstream is not None:
+        terminalreporter.write_line(f"through a registry: {upstream.summary()}")
     terminalreporter.write_line(
         f"container stage: {end - STAGE['start']:.0f} s, on {STAGE['dockerd']}"
     )

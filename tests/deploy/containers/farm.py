@@ -78,6 +78,8 @@ class Images:
     image: str
     size: int
     seconds: float
+    log: str = ""
+    """What scripts/images said on stderr (its progress)."""
 
     def summary(self) -> str:
         return (
@@ -86,16 +88,22 @@ class Images:
         )
 
 
-def build_images() -> Images:
-    """Run scripts/images; its exports name the bases (AssertionError with its output)."""
+def build_images(**settings: str) -> Images:
+    """Run scripts/images, with ``settings`` added to the environment (ROBOFARM_REGISTRY,
+    say); its exports name the bases (AssertionError with its output)."""
+    env = {**os.environ, **settings}
     started = time.monotonic()
     out = subprocess.run(
-        [str(ROOT / "scripts" / "images")], capture_output=True, text=True, timeout=3000
+        [str(ROOT / "scripts" / "images")],
+        capture_output=True,
+        text=True,
+        timeout=3000,
+        env=env,
     )
     seconds = time.monotonic() - started
     assert out.returncode == 0, f"scripts/images failed:\n{out.stderr[-4000:]}"
     exports = dict(re.findall(r"^export (\w+)=(\S+)$", out.stdout, flags=re.M))
-    image = os.environ.get("ROBOFARM_IMAGE", "robofarm:0.1.0")
+    image = env.get("ROBOFARM_IMAGE", "robofarm:0.1.0")
     size = docker("image", "inspect", "-f", "{{.Size}}", image).strip()
     return Images(
         base=exports["ROBOFARM_BASE_IMAGE"],
@@ -103,6 +111,7 @@ def build_images() -> Images:
         image=image,
         size=int(size),
         seconds=seconds,
+        log=out.stderr,
     )
 
 
