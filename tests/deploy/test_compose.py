@@ -161,16 +161,23 @@ def test_the_image_holds_every_package_the_project_declares() -> None:
 
 
 def test_the_cluster_guide_gives_the_commands_the_compose_test_runs() -> None:
-    """docs/cluster.md's compose section is what tests/deploy/containers runs, in order."""
-    from tests.deploy.containers.farm import COMMANDS
+    """docs/cluster.md's compose block is, line for line, what tests/deploy/containers runs
+    after scripts/images: the same commands in the same order, each placeholder of the test's
+    (CONTAINER, RUN, ...) standing for any value in the guide; and the guide names every
+    variable the test's commands run with."""
+    from tests.deploy.containers.farm import COMMANDS, ENVIRONMENT, PLACEHOLDERS
 
     guide = (ROOT / "docs" / "cluster.md").read_text(encoding="utf-8")
     section = guide.split("## 3. Docker Compose", 1)[1].split("\n## ", 1)[0]
     block = re.findall(r"```sh\n(.+?)\n```", section, flags=re.S)[0]
     lines = [line.split("  #", 1)[0].strip() for line in block.splitlines()]
     assert lines[0] == 'eval "$(scripts/images)"'
-    at = 0
-    for command in COMMANDS:
-        found = [i for i, line in enumerate(lines) if i >= at and line.startswith(command)]
-        assert found, f"docs/cluster.md's compose block lacks, after line {at}: {command}"
-        at = found[0] + 1
+    assert len(lines[1:]) == len(COMMANDS), lines
+    for line, command in zip(lines[1:], COMMANDS, strict=True):
+        pattern = re.escape(command)
+        for word in PLACEHOLDERS:
+            pattern = re.sub(rf"\b{word}\b", ".+", pattern)
+        assert re.fullmatch(pattern, line), f"docs/cluster.md: {line!r}, the test: {command!r}"
+    intro = section.split("```sh", 1)[0]
+    for variable in ENVIRONMENT:
+        assert f"`{variable}`" in intro, variable

@@ -48,18 +48,61 @@ SECRETS = (
     "openssl rand -hex 32 > secrets/api_token",
 )
 UP = "docker-compose up -d --scale ray-worker=2"
+WORKERS = "docker-compose ps -q ray-worker"
 API = "localhost:${ROBOFARM_API_PORT:-8000}"
 HEALTH = f"curl -sf {API}/health"
+RUN_JSON = "printf 'BODY' > run.json"
+REFUSED = (
+    f"curl -s -o /dev/null -w '%{{http_code}}' -X POST {API}/runs"
+    ' -H "Content-Type: application/json" -d @run.json'
+)
 LAUNCH = (
     f'curl -sf -X POST {API}/runs -H "Authorization: Bearer $(cat secrets/api_token)"'
     ' -H "Content-Type: application/json" -d @run.json'
 )
-KILL = "docker kill"
-START = "docker start"
-RENDER = "docker-compose exec -T ray-head robofarm render"
+KILL = "docker kill CONTAINER"
+START = "docker start CONTAINER"
+RENDER = (
+    "docker-compose exec -T ray-head robofarm render --run RUN --robot ROBOT --out /tmp/best.png"
+)
+COPY = "docker cp $(docker-compose ps -q ray-head):/tmp/best.png best.png"
 DOWN = "docker-compose down -v"
-COMMANDS = (*SECRETS, UP, HEALTH, LAUNCH, KILL, START, RENDER, DOWN)
-"""The farm's shell lines, in docs/cluster.md's order (after `eval "$(scripts/images)"`)."""
+COMMANDS = (
+    *SECRETS,
+    UP,
+    WORKERS,
+    HEALTH,
+    RUN_JSON,
+    REFUSED,
+    LAUNCH,
+    KILL,
+    START,
+    RENDER,
+    COPY,
+    DOWN,
+)
+"""The farm's shell lines, in docs/cluster.md's order (after `eval "$(scripts/images)"`),
+each run as it stands but for its PLACEHOLDERS (``fill``)."""
+ENVIRONMENT = (
+    "COMPOSE_PROJECT_NAME",
+    "ROBOFARM_BASE_IMAGE",
+    "ROBOFARM_POSTGRES_IMAGE",
+    "ROBOFARM_API_PORT",
+    "ROBOFARM_POSTGRES_PORT",
+)
+"""The variables the farm's commands run with (docs/cluster.md names each): a project name
+of its own, the bases scripts/images chose (its exports), and two free host ports."""
+PLACEHOLDERS = ("BODY", "CONTAINER", "RUN", "ROBOT")
+"""The words of ``COMMANDS`` that stand for a value: run.json's body (printf's format, so
+no ``%`` or backslash), a container's id, a run's id, a robot's id."""
+
+
+def fill(command: str, **values: object) -> str:
+    """``command`` with its placeholders replaced: ``fill(KILL, CONTAINER=id)``."""
+    for word, value in values.items():
+        assert word in PLACEHOLDERS and word in command, (word, command)
+        command = re.sub(rf"\b{word}\b", str(value).replace("\\", r"\\"), command)
+    return command
 
 
 def free_port() -> int:
@@ -134,14 +177,15 @@ class ComposeFarm:
         self.api_port = free_port()
         self.postgres_port = free_port()
         shutil.copy(ROOT / "docker-compose.yml", workdir)
-        self.env = {
-            **os.environ,
+        settings = {
             "COMPOSE_PROJECT_NAME": self.project,
             "ROBOFARM_BASE_IMAGE": images.base,
             "ROBOFARM_POSTGRES_IMAGE": images.postgres,
             "ROBOFARM_API_PORT": str(self.api_port),
             "ROBOFARM_POSTGRES_PORT": str(self.postgres_port),
         }
+        assert tuple(settings) == ENVIRONMENT
+        self.env = {**os.environ, **settings}
         for line in SECRETS:
             self.shell(line)
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Callable, Iterator
-from pathlib import Path
 from typing import Any, TypeVar
 
 import httpx
@@ -24,21 +23,26 @@ from PIL import Image
 from tests.conftest import dump_run_at
 from tests.deploy.containers.farm import (
     CONFIG,
+    COPY,
     DOWN,
     HEALTH,
     KILL,
     LAUNCH,
+    REFUSED,
     RENDER,
     ROBOTS,
+    RUN_JSON,
     SEED,
     START,
     UP,
+    WORKERS,
     ComposeFarm,
     Images,
     assert_each_robot_once,
     docker,
     done_by_node,
     evaluating,
+    fill,
     hostname,
 )
 
@@ -88,19 +92,20 @@ def farm(images: Images, tmp_path_factory: pytest.TempPathFactory) -> Iterator[C
 
 
 def test_a_run_through_the_api_survives_a_killed_worker_container(
-    farm: ComposeFarm, reference: dict[str, Any], tmp_path: Path
+    farm: ComposeFarm, reference: dict[str, Any]
 ) -> None:
-    workers = farm.containers("ray-worker")
-    assert len(workers) == 2, workers
+    workers = farm.shell(WORKERS).split()
+    assert len(workers) == 2 and sorted(workers) == sorted(farm.containers("ray-worker")), workers
     _wait("the API", lambda: _get(f"{farm.api}/health"), farm, timeout=240)
     assert json.loads(farm.shell(HEALTH))["status"] == "ok"
     expected = sorted(["ray-head", *(hostname(w) for w in workers)])
     _wait("three Ray nodes", lambda: _alive_nodes(farm) == expected, farm, timeout=180)
 
-    body = {"preset": "quick", "overrides": CONFIG, "seed": SEED, "name": "compose"}
-    refused = httpx.post(f"{farm.api}/runs", json=body, timeout=10)
-    assert refused.status_code == 401, refused.text  # changes need the token
-    (farm.workdir / "run.json").write_text(json.dumps(body))
+    body = json.dumps({"preset": "quick", "overrides": CONFIG, "seed": SEED, "name": "compose"})
+    assert not set("%\\'") & set(body), body  # printf's format, in single quotes
+    farm.shell(fill(RUN_JSON, BODY=body))
+    assert json.loads((farm.workdir / "run.json").read_text()) == json.loads(body)
+    assert farm.shell(REFUSED) == "401"  # changes need the token
     run_id = json.loads(farm.shell(LAUNCH))["id"]  # with the token: 201
 
     victim = workers[0]
@@ -117,8 +122,8 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
     )
     assert sum(counts.values()) < ROBOTS - 4, f"too late to disturb the run: {counts}"
     started = docker("inspect", "-f", "{{.State.StartedAt}}", victim)
-    farm.shell(f"{KILL} {victim}")  # SIGKILL, a robot half done: Ray runs it again
-    farm.shell(f"{START} {victim}")
+    farm.shell(fill(KILL, CONTAINER=victim))  # SIGKILL, a robot half done: Ray runs it again
+    farm.shell(fill(START, CONTAINER=victim))
     assert docker("inspect", "-f", "{{.State.StartedAt}}", victim) != started  # a new life
 
     progress = _wait(
@@ -138,9 +143,9 @@ def test_a_run_through_the_api_survives_a_killed_worker_container(
 
     # The image draws the run's best robot, with its learned controller (EGL, headless).
     best = max(dump["robots"], key=lambda r: r["fitness"])["robot_id"]
-    farm.shell(f"{RENDER} --run {run_id} --robot {best} --out /tmp/best.png")
-    picture = tmp_path / "best.png"
-    docker("cp", f"{farm.containers('ray-head')[0]}:/tmp/best.png", str(picture))
+    farm.shell(fill(RENDER, RUN=run_id, ROBOT=best))
+    farm.shell(COPY)
+    picture = farm.workdir / "best.png"
     with Image.open(picture) as drawn:
         assert (drawn.format, drawn.size) == ("PNG", (640, 480))
         colours = drawn.convert("RGB").getcolors(maxcolors=640 * 480) or []
