@@ -175,8 +175,9 @@ def test_the_cluster_guide_gives_the_commands_the_compose_test_runs() -> None:
     assert len(lines[1:]) == len(COMMANDS), lines
     for line, command in zip(lines[1:], COMMANDS, strict=True):
         pattern = re.escape(command)
-        for word in PLACEHOLDERS:
-            pattern = re.sub(rf"\b{word}\b", ".+", pattern)
+        for word in PLACEHOLDERS:  # one word, or run.json's body within its quotes
+            value = "[^']+" if word == "BODY" else r"\\S+"
+            pattern = re.sub(rf"\b{word}\b", value, pattern)
         assert re.fullmatch(pattern, line), f"docs/cluster.md: {line!r}, the test: {command!r}"
     intro = section.split("```sh", 1)[0]
     for variable in ENVIRONMENT:
