@@ -73,6 +73,13 @@ class Registry:
         lines = self.log.read_text(errors="replace").splitlines()
         return [line.split('"', 1)[1] for line in lines if line.startswith("127.0.0.1 - ")]
 
+    def digest(self, repository: str) -> str:
+        """The digest of the manifest the registry serves for ``repository``'s tag."""
+        url = f"{self.url}/v2/{repository}/manifests/{UPSTREAM[repository]}"
+        answer = httpx.head(url, headers={"Accept": MANIFEST}, timeout=30)
+        answer.raise_for_status()
+        return answer.headers["Docker-Content-Digest"]
+
     def diff_ids(self, repository: str) -> list[str]:
         """The layers (uncompressed digests) of the image the registry serves for
         ``repository``, from its manifest's config blob."""
@@ -151,7 +158,9 @@ def test_the_image_is_built_from_bases_pulled_from_a_registry(
     STAGE["upstream"] = pulled
     try:
         # The upstream names, through the registry: scripts/images exported them and pulled
-        # them (the registry served both manifests to Docker), with no fallback.
+        # them, with no fallback: the registry resolved each tag for Docker (a HEAD or a GET;
+        # Docker fetches a manifest whose digest it does not hold yet, so only the first pull
+        # after the push GETs it), and the pulled name is that manifest's, by digest.
         assert (pulled.base, pulled.postgres) == (
             registry.name("python"),
             registry.name("postgres"),
@@ -159,14 +168,12 @@ def test_the_image_is_built_from_bases_pulled_from_a_registry(
         assert "no image registry answers" not in pulled.log
         served = registry.requests()[before:]
         for repository, tag in UPSTREAM.items():
-            # The tag resolved (a HEAD or a GET), then the manifest fetched (by tag or digest).
-            tagged = rf'(GET|HEAD) /v2/{repository}/manifests/{tag} HTTP/1\.1" 200 '
-            fetched = rf'GET /v2/{repository}/manifests/\S+ HTTP/1\.1" 200 '
-            for request in (tagged, fetched):
-                assert any(re.match(request, r) for r in served), (request, served)
+            resolved = rf'(GET|HEAD) /v2/{repository}/manifests/{tag} HTTP/1\.1" 200 '
+            assert any(re.match(resolved, r) for r in served), (resolved, served[-20:])
             name = registry.name(repository)
-            digests = docker("image", "inspect", "-f", "{{json .RepoDigests}}", name)
-            assert f"{registry.prefix}/{repository}@sha256:" in digests, digests
+            digests = json.loads(docker("image", "inspect", "-f", "{{json .RepoDigests}}", name))
+            by_digest = f"{registry.prefix}/{repository}@{registry.digest(repository)}"
+            assert by_digest in digests, (by_digest, digests)
 
         # Built FROM the pulled base: the layers the registry serves are the image's first.
         base = registry.diff_ids("python")
