@@ -8,7 +8,8 @@ writes the answers to a directory.
 
 Modules, one concept each: ``load`` (runs and their curves from the database, ``--runs``
 ids), ``frames`` (the database as tidy pandas frames, ``robofarm.analysis.load(url)``, for
-analyses of one's own; ``pip install robofarm[analysis]``), ``conditions`` (grouping runs
+analyses of one's own; the analysis extra, ``pip install -c requirements.lock -e
+'.[analysis]'``), ``conditions`` (grouping runs
 by the config keys that vary), ``stats`` (means, confidence intervals, interpolation onto
 evaluation counts), ``compare`` (Mann-Whitney U and Vargha-Delaney A12 at the end),
 ``svg`` (line charts), ``figures`` (the paper's four), ``table`` (``generations.csv``),

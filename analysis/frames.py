@@ -11,8 +11,9 @@ as aware UTC datetimes.
 Like ``analysis.load`` it only reads: no migration, no new SQLite file for a mistyped
 path, and one snapshot (a read-only ``REPEATABLE READ`` transaction on PostgreSQL, one
 SQLite read transaction), so a run written meanwhile never shows a generation its row
-does not count yet. pandas is an optional dependency (``pip install robofarm[analysis]``),
-imported only when ``load`` is called.
+does not count yet. pandas is an optional dependency, the ``analysis`` extra (``pip install
+-c requirements.lock -e '.[analysis]'`` in robofarm's checkout), imported only when ``load``
+is called.
 """
 
 from __future__ import annotations
@@ -40,7 +41,10 @@ __all__ = [
     "load",
 ]
 
-INSTALL_HINT: Final = "robofarm.analysis.load needs pandas: pip install robofarm[analysis]"
+INSTALL_HINT: Final = (
+    "robofarm.analysis.load needs pandas, the analysis extra: "
+    "pip install -c requirements.lock -e '.[analysis]'"
+)
 
 CONFIG_PREFIX: Final = "config."
 """The runs frame's config columns are ``config.`` and the flattened key

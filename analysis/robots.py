@@ -105,7 +105,8 @@ def robots_figure(conditions: Sequence[Condition], picks: Sequence[Sequence[Pick
         from PIL import Image, ImageDraw, ImageFont
     except ImportError:
         raise RenderError(
-            "the robots figure needs the render extra: pip install 'robofarm[render]'"
+            "the robots figure needs the render extra: "
+            "pip install -c requirements.lock -e '.[render]'"
         ) from None
     width = _LABEL_WIDTH + len(FRACTIONS) * (PANEL.width + _GAP)
     height = _HEADER + len(conditions) * (PANEL.height + _CAPTION + _GAP)

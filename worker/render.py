@@ -124,7 +124,8 @@ def _imageio() -> Any:
         import imageio_ffmpeg  # noqa: F401  (imageio's ffmpeg writer needs it)
     except ImportError:
         raise RenderError(
-            "rendering needs the render extra: pip install 'robofarm[render]' "
+            "rendering needs the render extra: "
+            "pip install -c requirements.lock -e '.[render]' "
             "(imageio, imageio-ffmpeg, pillow)"
         ) from None
     return imageio

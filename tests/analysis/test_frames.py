@@ -193,4 +193,4 @@ def test_without_pandas_the_error_names_the_extra(
     monkeypatch.setitem(sys.modules, "pandas", None)  # what `import pandas` sees uninstalled
     with pytest.raises(ImportError, match=re.escape(INSTALL_HINT)):
         load(frames_sqlite_url)
-    assert "pip install robofarm[analysis]" in INSTALL_HINT
+    assert "pip install -c requirements.lock -e '.[analysis]'" in INSTALL_HINT

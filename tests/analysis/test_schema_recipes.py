@@ -22,7 +22,7 @@ from robofarm import db
 ROOT = Path(__file__).resolve().parents[2]
 PAGE = ROOT / "docs" / "schema.md"
 URL = "sqlite:///robofarm.sqlite"
-EXTRA = "# pip install robofarm[analysis]"
+EXTRA = "# pip install -c requirements.lock -e '.[analysis]'"
 POSTGRES_ONLY = ("::", "LATERAL", "@>", "percentile_cont", "stddev_samp")
 """What docs/schema.md says must be rewritten for SQLite."""
 
@@ -42,7 +42,7 @@ def test_the_page_has_its_recipes_and_each_names_its_extra() -> None:
         assert recipe.count(URL) == 1, "each recipe names the database once"
     assert sum("analysis.load(" in recipe for recipe in RECIPES) >= 6
     assert any("pd.read_sql(" in recipe for recipe in RECIPES)  # and one raw SQL recipe
-    assert "pip install robofarm[analysis]" in PAGE.read_text(encoding="utf-8")
+    assert "pip install -c requirements.lock -e '.[analysis]'" in PAGE.read_text(encoding="utf-8")
 
 
 def _run(recipe: str, directory: Path, monkeypatch: pytest.MonkeyPatch) -> None:
