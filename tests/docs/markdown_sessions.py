@@ -28,7 +28,8 @@ and error interleave as on a terminal) and a line overwritten with carriage retu
 progress bar) reduced to what is left on it, a bar that erases itself to nothing.
 
 ``python -m tests.docs.markdown_sessions docs/tutorial.md`` runs a file in a temporary
-directory and prints the differences, for fixing a doc by hand.
+directory and prints the differences (``--show``: every real output too), for fixing a doc
+by hand.
 """
 
 from __future__ import annotations
@@ -326,10 +327,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("markdown", type=Path)
     parser.add_argument("--timeout", type=float, default=600.0, help="seconds per command")
+    parser.add_argument(
+        "--show", action="store_true", help="also print every command's real output and status"
+    )
     args = parser.parse_args(argv)
     commands = parse(args.markdown.read_text(encoding="utf-8"))
     with tempfile.TemporaryDirectory(prefix="sessions-cwd-") as cwd:
         outcomes = run_sessions(commands, Path(cwd), session_env(), args.timeout)
+    if args.show:
+        for outcome in outcomes:
+            print(f"$ {outcome.command.text}\n{outcome.output}\n[{outcome.status}]\n")
     report = failures(outcomes, str(args.markdown))
     print(report or f"{len(commands)} commands, every output as shown")
     return 1 if report else 0
