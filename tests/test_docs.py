@@ -60,11 +60,16 @@ def _documented_robofarm_commands() -> list[tuple[str, str]]:
     found = []
     for path in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
         text = path.read_text(encoding="utf-8")
-        for block in re.findall(r"```sh\n(.+?)\n```", text, flags=re.S):
+        blocks = re.findall(r"```sh\n(.+?)\n```", text, flags=re.S)
+        for session in re.findall(r"```console\n(.+?)\n```", text, flags=re.S):
+            # a session's commands: its `$ ` lines and their `> ` continuations
+            commands = re.findall(r"^\$ (.*(?:\n> .*)*)", session, flags=re.M)
+            blocks += [re.sub(r"\n> ", "\n", command) for command in commands]
+        for block in blocks:
             joined = block.replace("\\\n", " ")
             for line in joined.splitlines():
                 code = line.split(" #", 1)[0]
-                for part in re.split(r"&&|\|\|?|;|\$\(|\)", code):
+                for part in re.split(r"&&|(?<![>&])&(?![&>])|\|\|?|;|\$\(|\)", code):
                     words = part.split()
                     while words and re.match(r"^[A-Z_]+=", words[0]):
                         words.pop(0)  # VAR=value prefixes
@@ -82,7 +87,8 @@ def test_every_documented_command_is_one_the_cli_accepts() -> None:
     assert len(commands) >= 20
     parser = build_parser()
     for where, command in commands:
-        command = re.sub(r"\s[<>]\s*\S+", "", command)  # drop redirections
+        command = re.sub(r"\s\d?[<>]&?\s*\S+", "", command)  # drop redirections
+        command = re.sub(r"\$\{\w+:-([^}]*)\}", r"\1", command)  # ${PORT:-8000}: the default
         command = re.sub(r"\$\w+", "1", command)  # a shell loop's $variable: any value
         args = shlex.split(command)
         try:
@@ -107,3 +113,25 @@ def test_the_architecture_doc_lists_the_layers_the_import_contract_enforces() ->
     folders = {p.name for p in (ROOT / "robofarm").iterdir() if p.is_symlink()} | {"cli"}
     layered = {name.removeprefix("robofarm.") for layer in enforced for name in layer.split(" | ")}
     assert layered == folders
+
+
+INSTALL = re.compile(r"pip install (?:-q )?-c requirements\.lock -e '\.\[[a-z]+(?:,[a-z]+)*\]'")
+"""The one spelling of an extra's install: from the checkout, at the lock's versions."""
+
+
+def test_every_install_hint_spells_the_install_one_way() -> None:
+    """A hint in an error message is copied into a shell as it stands: with three spellings
+    one of them is wrong (robofarm is not on PyPI, so ``pip install robofarm[render]`` finds
+    someone else's package or nothing, and unquoted brackets are a glob in zsh)."""
+    hints = []
+    for folder in ("api", "analysis", "worker", "coordinator", "robofarm/cli", "experiments"):
+        for path in sorted((ROOT / folder).rglob("*.py")):
+            text = path.read_text(encoding="utf-8")
+            hints += [(path, m) for m in re.findall(r"pip install[^\n\"`]*\n?[^\n\"`]*", text)]
+    for page in ("docs/tutorial.md", "docs/schema.md"):
+        text = (ROOT / page).read_text(encoding="utf-8")
+        hints += [(ROOT / page, m) for m in re.findall(r"pip install[^\n`]*", text)]
+    extras = [(path, hint) for path, hint in hints if "[" in hint or "-e" in hint]
+    assert len(extras) >= 5
+    for path, hint in extras:
+        assert INSTALL.search(" ".join(hint.replace('"', "").split())), (path, hint)
