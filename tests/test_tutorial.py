@@ -47,4 +47,7 @@ def test_the_tutorial_runs_as_shown(tmp_path: Path) -> None:
     assert len(commands) >= 30
     outcomes = run_sessions(commands, tmp_path, session_env({"PORT": str(_free_port())}))
     report = failures(outcomes, "docs/tutorial.md")
-    assert not report, "docs/tutorial.md and its commands differ:\n\n" + report
+    assert not report, (
+        "docs/tutorial.md and its commands differ (every real output: "
+        "python -m tests.docs.markdown_sessions --show docs/tutorial.md):\n\n" + report
+    )
