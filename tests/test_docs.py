@@ -128,10 +128,10 @@ def test_every_install_hint_spells_the_install_one_way() -> None:
         for path in sorted((ROOT / folder).rglob("*.py")):
             text = path.read_text(encoding="utf-8")
             hints += [(path, m) for m in re.findall(r"pip install[^\n\"`]*\n?[^\n\"`]*", text)]
-    for page in ("docs/tutorial.md", "docs/schema.md"):
+    for page in ("README.md", "docs/tutorial.md", "docs/schema.md", "docs/guide.md"):
         text = (ROOT / page).read_text(encoding="utf-8")
         hints += [(ROOT / page, m) for m in re.findall(r"pip install[^\n`]*", text)]
-    extras = [(path, hint) for path, hint in hints if "[" in hint or "-e" in hint]
+    extras = [(path, hint) for path, hint in hints if "[" in hint]  # an extra named
     assert len(extras) >= 5
     for path, hint in extras:
         assert INSTALL.search(" ".join(hint.replace('"', "").split())), (path, hint)
