@@ -11,12 +11,25 @@ import copy
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from robofarm.coordinator.limits import Limits
+from robofarm.coordinator.run_presets import PRESET_OVERRIDES as PRESET_OVERRIDES
 from robofarm.worker.presets import PRESETS
+
+MAX_DURATION: Final = 600.0
+"""The longest trial a run may simulate, in seconds (20 times the paper's 30 s): every
+command that simulates a trial keeps to it, so a typo cannot start a trial of days."""
+
+GENERATIONS_MEANING: Final = (
+    "generations after the initial population, which is generation 0: generations=N "
+    "evaluates generations 0 to N, N + 1 populations in all (generations=2: 0, 1 and 2)"
+)
+"""What ``generations`` counts, said in the same words wherever it is shown (the config's
+description, ``robofarm run --help``, the API schema), since a count that leaves the initial
+population out is easy to read as one that includes it."""
 
 
 def _not_a_bool(value: object) -> object:
@@ -30,11 +43,29 @@ def _not_a_bool(value: object) -> object:
 class MutationConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    sigma: float = Field(0.1, ge=0.0, le=1.0)
-    p_add: float = Field(0.45, ge=0.0, le=1.0)
-    p_remove: float = Field(0.45, ge=0.0, le=1.0)
-    p_toggle_phase: float = Field(0.10, ge=0.0, le=1.0)
-    max_changed: int = Field(3, ge=1, le=20)
+    sigma: float = Field(
+        0.1,
+        ge=0.0,
+        le=1.0,
+        description="standard deviation of the Gaussian noise added to every hinge parameter "
+        "of a child (clipped to [0, 1])",
+    )
+    p_add: float = Field(
+        0.45, ge=0.0, le=1.0, description="probability that the body operator adds modules"
+    )
+    p_remove: float = Field(
+        0.45, ge=0.0, le=1.0, description="probability that the body operator removes modules"
+    )
+    p_toggle_phase: float = Field(
+        0.10,
+        ge=0.0,
+        le=1.0,
+        description="probability that the body operator flips the mirrored hinges' phase "
+        "(the three probabilities sum to 1)",
+    )
+    max_changed: int = Field(
+        3, ge=1, le=20, description="modules added or removed by one operator: 1 to this many"
+    )
 
     _no_bool = field_validator("max_changed", mode="before")(lambda v: _not_a_bool(v))
 
@@ -51,27 +82,104 @@ class RunConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    seed: int = Field(0, ge=0, le=2**63 - 1)
-    population_size: int = Field(200, ge=2, le=100_000)
-    offspring_size: int = Field(200, ge=1, le=100_000)
-    tournament_size: int = Field(20, ge=1, le=100_000)
-    survivor_selection: Literal["elitist", "generational"] = "elitist"
-    learning_budget: int = Field(30, ge=1, le=10_000)
-    inheritance: Literal["darwinian", "lamarckian"] = "darwinian"
-    max_evaluations: int | None = Field(1_000_000, ge=1)
-    generations: int | None = Field(None, ge=0)
-    physics: Literal["paper", "fast", "paper-v1", "fast-v1"] = "paper"
-    terrain: Literal["rough", "flat"] = "rough"
-    budget_rule: Literal["paper", "strict"] = "paper"
-    duration: float = Field(30.0, gt=0.0, le=600.0)
+    seed: int = Field(
+        0,
+        ge=0,
+        le=2**63 - 1,
+        description="every random draw of the run (genomes, tournaments, mutations, learning) "
+        "derives from it: same config and seed, same run",
+    )
+    population_size: int = Field(
+        200,
+        ge=2,
+        le=100_000,
+        description="robots in the population: the random initial one, and after each "
+        "survivor selection",
+    )
+    offspring_size: int = Field(
+        200, ge=1, le=100_000, description="children bred and evaluated in each generation"
+    )
+    tournament_size: int = Field(
+        20,
+        ge=1,
+        le=100_000,
+        description="robots drawn (with replacement) for the tournament that picks each "
+        "child's parent",
+    )
+    survivor_selection: Literal["elitist", "generational"] = Field(
+        "elitist",
+        description="elitist: the best population_size of parents and children survive; "
+        "generational: the children replace the population",
+    )
+    learning_budget: int = Field(
+        30,
+        ge=1,
+        le=10_000,
+        description="Bayesian-optimisation samples of each robot's controller, its genome's "
+        "own parameters included (1: no learning)",
+    )
+    inheritance: Literal["darwinian", "lamarckian"] = Field(
+        "darwinian",
+        description="darwinian: a child starts from its parent's genome; lamarckian: from "
+        "the genome with the parent's learned controller written into it",
+    )
+    max_evaluations: int | None = Field(
+        1_000_000,
+        ge=1,
+        description="the run's budget in function evaluations (robots x learning samples, "
+        "the initial population's included); with budget_rule paper the run evolves "
+        "max_evaluations // (offspring_size x learning_budget) generations after the initial "
+        "one; null: generations alone ends the run",
+    )
+    generations: int | None = Field(
+        None,
+        ge=0,
+        description=GENERATIONS_MEANING
+        + "; null: max_evaluations alone ends the run (with both, the earlier end)",
+    )
+    physics: Literal["paper", "fast", "paper-v1", "fast-v1"] = Field(
+        "paper",
+        description="the physics preset every trial runs under (paper: the paper's model, "
+        "RK4 at 1 ms; fast: Euler at 1.25 ms, ranking robots as paper does; the -v1 ones: "
+        "robofarm's first model)",
+    )
+    terrain: Literal["rough", "flat"] = Field(
+        "rough", description="the ground: the paper's rough corridor or its flat strip"
+    )
+    budget_rule: Literal["paper", "strict"] = Field(
+        "paper",
+        description="how max_evaluations sets the last generation: paper, as the paper's code "
+        "counts (it may spend one generation's evaluations more); strict: the last "
+        "generation whose evaluations still fit",
+    )
+    duration: float = Field(
+        30.0,
+        gt=0.0,
+        le=MAX_DURATION,
+        description=f"simulated seconds of each trial (above 0, at most {MAX_DURATION:g})",
+    )
     # The paper's size rule (robot.size): random genomes grow to a target drawn from
     # min_initial_size to max_size - 1 (its rng.integers(15, 20)); max_size is its
     # MAX_NUMBER_OF_MODULES, so an addition is kept while the genome stays below
     # 1.1 x max_size (21 modules for 20). The builder stops at 21 built modules whatever
     # max_size says: larger genomes are valid, their extra modules are not built.
-    min_initial_size: int = Field(15, ge=1, le=200)
-    max_size: int = Field(20, ge=2, le=200)
-    mutation: MutationConfig = MutationConfig()
+    min_initial_size: int = Field(
+        15,
+        ge=1,
+        le=200,
+        description="the smallest size a random initial genome grows to (it draws a target "
+        "from this to max_size - 1)",
+    )
+    max_size: int = Field(
+        20,
+        ge=2,
+        le=200,
+        description="the paper's size limit: a mutation's addition is kept while the genome "
+        "stays below 1.1 x max_size modules",
+    )
+    mutation: MutationConfig = Field(
+        MutationConfig(), description="the mutation of a child's genome"
+    )
 
     _no_bool = field_validator(
         "seed",
@@ -142,21 +250,6 @@ class RunConfig(BaseModel):
         return min(limits)
 
 
-PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
-    "paper": {},
-    "quick": {
-        "population_size": 12,
-        "offspring_size": 12,
-        "tournament_size": 4,
-        "learning_budget": 5,
-        "max_evaluations": None,
-        "generations": 4,
-        "physics": "fast",
-        "duration": 8.0,
-    },
-}
-
-
 @dataclass(frozen=True, slots=True)
 class ConfigIssue:
     """One broken rule: where in the config (``("mutation", "sigma")``; empty for a rule
@@ -188,11 +281,50 @@ class ConfigError(ValueError):
         return cls("; ".join(str(issue) for issue in issues), issues=issues)
 
 
+def config_keys() -> dict[str, str]:
+    """Every config key, dotted for nesting (``mutation.sigma``), with what it means: the
+    fields' descriptions, in the order a config is written."""
+    keys: dict[str, str] = {}
+    for name, field in RunConfig.model_fields.items():
+        if name == "mutation":
+            for inner, sub in MutationConfig.model_fields.items():
+                keys[f"mutation.{inner}"] = sub.description or ""
+        else:
+            keys[name] = field.description or ""
+    return keys
+
+
+def preset_config(name: str) -> RunConfig:
+    """The whole config a preset gives a run before any key is set (no farm limits
+    applied: they judge a run, not a preset)."""
+    if name not in PRESET_OVERRIDES:
+        rule = f"must be one of {', '.join(PRESET_OVERRIDES)}, got {name!r}"
+        raise ConfigError.of([ConfigIssue(("preset",), rule)])
+    return RunConfig.model_validate(PRESET_OVERRIDES[name])
+
+
+def unknown_key_message(path: Sequence[str | int]) -> str:
+    """What is said of a key no config has: that, a close spelling if there is one, and
+    every valid key, so that the fix is on the same line (pydantic's own "Extra inputs are
+    not permitted" names neither)."""
+    import difflib
+
+    keys = list(config_keys())
+    given = ".".join(str(part) for part in path)
+    close = difflib.get_close_matches(given, keys, n=1, cutoff=0.6)
+    hint = f"; did you mean {close[0]}?" if close else ""
+    return f"no such config key{hint} (valid keys: {', '.join(keys)})"
+
+
 def _issues(error: ValidationError) -> list[ConfigIssue]:
     return [
         ConfigIssue(
             path=tuple(item["loc"]),
-            message=item["msg"].removeprefix("Value error, "),
+            message=(
+                unknown_key_message(item["loc"])
+                if item["type"] == "extra_forbidden"
+                else item["msg"].removeprefix("Value error, ")
+            ),
             kind=item["type"],
         )
         for item in error.errors()

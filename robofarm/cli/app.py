@@ -1,4 +1,4 @@
-"""``robofarm``: the one command in front of every component.
+"""robofarm: the one command in front of every component.
 
 Bad input of any kind (a flag, a file, a genome) ends with exit code 2 and a single line
 naming what to fix; a traceback here would mean a bug in robofarm, not in the user's input.
@@ -8,6 +8,7 @@ only assembles them and maps the errors every command may meet to exit codes.
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
 from collections.abc import Sequence
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 from robofarm.cli import (
     bench,
     budget,
+    config,
     evaluate,
     genome,
     node,
@@ -26,18 +28,72 @@ from robofarm.cli import (
     study,
     view,
 )
-from robofarm.cli.common import USAGE_ERROR, Parser, stopped_text
+from robofarm.cli.common import USAGE_ERROR, Parser, add_commands, stopped_text
+
+DESCRIPTION = (
+    "Co-evolve modular robots in MuJoCo: make and evaluate genomes, run and watch "
+    "evolutions and studies, serve the API. `robofarm COMMAND --help` says more."
+)
+"""The top-level help's description: plain text (the module docstring is for readers of
+the code, and its reST markup would show as is in a terminal)."""
+
+
+def version_text() -> str:
+    """robofarm's version and the MuJoCo it is locked to (its one exact pin, the physics
+    every result depends on), and the MuJoCo installed here when that differs. Read from
+    the installed packages' metadata: nothing is imported, so it answers at once."""
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+
+    def installed(name: str) -> str | None:
+        try:
+            return metadata.version(name)
+        except metadata.PackageNotFoundError:
+            return None
+
+    locked = next(
+        (
+            str(requirement.specifier).removeprefix("==")
+            for requirement in map(Requirement, metadata.requires("robofarm") or [])
+            if requirement.name == "mujoco" and requirement.marker is None
+        ),
+        None,
+    )
+    here = installed("mujoco")
+    text = f"robofarm {installed('robofarm') or 'unknown'}, MuJoCo {locked or 'unpinned'} (locked)"
+    if here != locked:
+        text += f", MuJoCo {here or 'not'} installed"
+    return text
+
+
+class _Version(argparse.Action):
+    """``--version``, with its text worked out only when asked for."""
+
+    def __init__(self, option_strings: list[str], dest: str, **kwargs: object) -> None:
+        super().__init__(option_strings, dest, nargs=0, help=kwargs.get("help"))  # type: ignore[arg-type]
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: object) -> None:
+        print(version_text())
+        parser.exit()
 
 
 def build_parser() -> Parser:
     """The whole command line: every group's subcommands under one parser."""
-    parser = Parser(prog="robofarm", description=__doc__.splitlines()[0] if __doc__ else None)
-    sub = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
+    parser = Parser(prog="robofarm", description=DESCRIPTION)
+    parser.add_argument(
+        "--version",
+        action=_Version,
+        dest=argparse.SUPPRESS,
+        help="print robofarm's version and the MuJoCo version it is locked to, and exit",
+    )
+    sub = add_commands(parser)
     genome.add_parsers(sub)
     evaluate.add_parsers(sub)
     render.add_parsers(sub)
     view.add_parsers(sub)
     runs.add_parsers(sub)
+    config.add_parsers(sub)
     serve.add_parsers(sub)
     report.add_parsers(sub)
     study.add_parsers(sub)

@@ -5,7 +5,14 @@ from __future__ import annotations
 import argparse
 import json
 
-from robofarm.cli.common import Subparsers, positive_float, positive_int, print_json, seed_number
+from robofarm.cli.common import (
+    Subparsers,
+    positive_float,
+    positive_int,
+    print_json,
+    seed_number,
+    show_usage,
+)
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
@@ -34,7 +41,13 @@ def add_parsers(sub: Subparsers) -> None:
         + "\n".join(f"  {b.name:<16} {b.help}" for b in BENCHMARKS.values()),
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    bench.add_argument("which", choices=list(BENCHMARKS), help="the benchmark (listed above)")
+    bench.add_argument(
+        "which",
+        nargs="?",
+        choices=list(BENCHMARKS),
+        metavar="BENCHMARK",
+        help="the benchmark (listed above)",
+    )
     bench.add_argument(
         "--genomes",
         nargs="+",
@@ -108,4 +121,4 @@ def add_parsers(sub: Subparsers) -> None:
         default=1,
         help="learn-reference: processes, each with its own bayes_opt process (default 1)",
     )
-    bench.set_defaults(func=cmd_bench)
+    bench.set_defaults(func=lambda args: cmd_bench(args) if args.which else show_usage(bench))

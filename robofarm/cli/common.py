@@ -38,6 +38,24 @@ class Parser(argparse.ArgumentParser):
 Subparsers: TypeAlias = "argparse._SubParsersAction[Parser]"
 
 
+def add_commands(parser: argparse.ArgumentParser) -> Subparsers:
+    """The subcommands of ``parser`` (the top level or a group such as ``genome``).
+
+    Given without one, the command prints its own usage with the list of its subcommands
+    and exits 2: argparse's required subparsers would only say that an internal variable
+    (``genome_command``) is missing, which tells the user neither the word nor the choices.
+    """
+    sub = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=Parser)
+    parser.set_defaults(func=lambda _args: show_usage(parser))
+    return sub
+
+
+def show_usage(parser: argparse.ArgumentParser) -> int:
+    """``parser``'s help on standard error, and the exit code of a usage error."""
+    parser.print_help(sys.stderr)
+    return USAGE_ERROR
+
+
 def whole_number(minimum: int) -> Callable[[str], int]:
     """An argparse type for whole numbers >= ``minimum``, with a message naming the rule."""
 

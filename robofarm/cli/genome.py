@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from robofarm.cli.common import Parser, Subparsers, read_genome, seed_number
+from robofarm.cli.common import Subparsers, add_commands, read_genome, seed_number
 
 
 def cmd_genome_random(args: argparse.Namespace) -> int:
@@ -44,8 +44,12 @@ def cmd_mjcf(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Subparsers) -> None:
     """``genome random``, ``genome mutate`` and ``mjcf``."""
-    genome = sub.add_parser("genome", help="make and change genomes (robofarm.genome/1 JSON)")
-    gsub = genome.add_subparsers(dest="genome_command", required=True, parser_class=Parser)
+    genome = sub.add_parser(
+        "genome",
+        help="make and change genomes (robofarm.genome/1 JSON)",
+        description="Make and change genomes (robofarm.genome/1 JSON).",
+    )
+    gsub = add_commands(genome)
     rnd = gsub.add_parser("random", help="a random genome of 15-20 modules")
     rnd.add_argument("--seed", type=seed_number, required=True)
     rnd.set_defaults(func=cmd_genome_random)

@@ -15,7 +15,14 @@ import sys
 from collections.abc import Mapping
 from typing import TYPE_CHECKING
 
-from robofarm.cli.common import Subparsers, add_db, add_farm, positive_int, seed_number
+from robofarm.cli.common import (
+    Subparsers,
+    add_commands,
+    add_db,
+    add_farm,
+    positive_int,
+    seed_number,
+)
 
 if TYPE_CHECKING:
     from robofarm.db import JobRow, SessionFactory
@@ -252,8 +259,12 @@ def add_parsers(sub: Subparsers) -> None:
     add_farm(post)
     post.set_defaults(func=cmd_posthoc)
 
-    job = sub.add_parser("job", help="jobs (post-hoc learning): list, status, resume, cancel")
-    jsub = job.add_subparsers(dest="job_command", required=True)
+    job = sub.add_parser(
+        "job",
+        help="jobs (post-hoc learning): list, status, resume, cancel",
+        description="Jobs (post-hoc learning): list, status, resume, cancel.",
+    )
+    jsub = add_commands(job)
     listing = jsub.add_parser("list", help="every job with its progress")
     add_db(listing)
     listing.set_defaults(func=cmd_job_list)

@@ -14,7 +14,14 @@ import sys
 from datetime import UTC, datetime
 from typing import TYPE_CHECKING
 
-from robofarm.cli.common import Subparsers, add_concurrent_runs, add_db, add_farm, positive_int
+from robofarm.cli.common import (
+    Subparsers,
+    add_commands,
+    add_concurrent_runs,
+    add_db,
+    add_farm,
+    positive_int,
+)
 
 if TYPE_CHECKING:
     from robofarm.db import SessionFactory, StudyRow
@@ -212,9 +219,11 @@ def cmd_resume(args: argparse.Namespace) -> int:
 def add_parsers(sub: Subparsers) -> None:
     """``study`` with its subcommands."""
     study = sub.add_parser(
-        "study", help="a study: factors x levels x seeds as runs, created, watched, resumed"
+        "study",
+        help="a study: factors x levels x seeds as runs, created, watched, resumed",
+        description="A study: factors x levels x seeds as runs, created, watched, resumed.",
     )
-    ssub = study.add_subparsers(dest="study_command", required=True)
+    ssub = add_commands(study)
     create = ssub.add_parser("create", help="queue every run of a design (no Ray is started)")
     create.add_argument(
         "file", nargs="?", help="the design, a TOML file (see docs/guide.md, Studies)"

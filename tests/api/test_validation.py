@@ -31,7 +31,7 @@ REFUSED: list[tuple[dict[str, Any], list[Any], str]] = [
     (
         {"overrides": {"colour": "red"}},
         ["body", "overrides", "colour"],
-        "colour: Extra inputs are not permitted",
+        "colour: no such config key",
     ),
     (
         {"overrides": {"survivor_selection": "steady"}},

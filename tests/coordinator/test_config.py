@@ -58,8 +58,8 @@ def test_quick_preset_is_small_and_overridable_key_by_key() -> None:
         ({"population_size": 1}, "population_size: Input should be greater than or equal to 2"),
         ({"survivor_selection": "steady"}, "survivor_selection: Input should be 'elitist'"),
         ({"mutation.p_add": 0.9}, "mutation: p_add + p_remove + p_toggle_phase must be 1"),
-        ({"colour": "red"}, "colour: Extra inputs are not permitted"),
-        ({"mutation.bogus": 1}, "mutation.bogus: Extra inputs are not permitted"),
+        ({"colour": "red"}, "colour: no such config key"),
+        ({"mutation.bogus": 1}, "mutation.bogus: no such config key"),
         ({"max_evaluations": None}, "set max_evaluations or generations"),
         ({"learning_budget": 0}, "learning_budget: Input should be greater than or equal to 1"),
         (

@@ -92,7 +92,7 @@ def test_paper_study_preset_is_the_papers_2x2_with_12_seeds() -> None:
         ({"factors": {"learning_budget": []}}, "factors.learning_budget", "non-empty"),
         ({"factors": {"learning_budget": [5, 5]}}, "factors.learning_budget", "differ"),
         ({"factors": {"seed": [1, 2]}}, "factors.seed", "seeds"),
-        ({"factors": {"no_such_key": [1, 2]}}, "factors.no_such_key", "Extra inputs"),
+        ({"factors": {"no_such_key": [1, 2]}}, "factors.no_such_key", "no such config key"),
         ({"base": {"population_size": 1}}, "base.population_size", "greater than"),
         (
             {"base": {"generations": 1}, "factors": {"generations": [1, 2]}},
