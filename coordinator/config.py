@@ -17,11 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from robofarm.coordinator.limits import Limits
 from robofarm.coordinator.run_presets import PRESET_OVERRIDES as PRESET_OVERRIDES
-from robofarm.worker.presets import PRESETS
-
-MAX_DURATION: Final = 600.0
-"""The longest trial a run may simulate, in seconds (20 times the paper's 30 s): every
-command that simulates a trial keeps to it, so a typo cannot start a trial of days."""
+from robofarm.worker.presets import MAX_TRIAL_SECONDS, PRESETS
 
 GENERATIONS_MEANING: Final = (
     "generations after the initial population, which is generation 0: generations=N "
@@ -155,8 +151,8 @@ class RunConfig(BaseModel):
     duration: float = Field(
         30.0,
         gt=0.0,
-        le=MAX_DURATION,
-        description=f"simulated seconds of each trial (above 0, at most {MAX_DURATION:g})",
+        le=MAX_TRIAL_SECONDS,
+        description=f"simulated seconds of each trial (above 0, at most {MAX_TRIAL_SECONDS:g})",
     )
     # The paper's size rule (robot.size): random genomes grow to a target drawn from
     # min_initial_size to max_size - 1 (its rng.integers(15, 20)); max_size is its

@@ -28,7 +28,7 @@ from robofarm import db, robot
 from robofarm.coordinator.config import RunConfig
 from robofarm.coordinator.seeds import job_learning_seed, job_task_generator
 from robofarm.experiments.posthoc import MAX_SAMPLES, cpu_hours
-from robofarm.worker.presets import PRESETS
+from robofarm.worker.presets import MAX_TRIAL_SECONDS, PRESETS
 from robofarm.worker.stack import current
 
 __all__ = [
@@ -91,9 +91,10 @@ class BudgetRequest:
         if self.duration is not None and (
             isinstance(self.duration, bool)
             or not isinstance(self.duration, int | float)
-            or not 0.0 < self.duration <= 600.0
+            or not 0.0 < self.duration <= MAX_TRIAL_SECONDS
         ):
-            raise ValueError(f"duration: must be in (0, 600] seconds, got {self.duration!r}")
+            rule = f"must be in (0, {MAX_TRIAL_SECONDS:g}] seconds"
+            raise ValueError(f"duration: {rule}, got {self.duration!r}")
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)

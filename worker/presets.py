@@ -23,6 +23,11 @@ TerrainKind = Literal["rough", "flat"]
 and its flat strip. Named here, not in ``terrain``, so that reading a preset needs no numpy."""
 TERRAINS: tuple[str, ...] = ("rough", "flat")
 
+MAX_TRIAL_SECONDS = 600.0
+"""The longest trial robofarm simulates, in seconds (20 times the paper's 30 s): a run's
+``duration``, ``evaluate``, ``render``, ``view`` and a budget study all keep to it, so that a
+typo (``--duration 100000``) cannot start a trial of days."""
+
 Integrator = Literal["Euler", "RK4", "implicit", "implicitfast"]
 INTEGRATORS: tuple[str, ...] = ("Euler", "RK4", "implicit", "implicitfast")
 Cone = Literal["pyramidal", "elliptic"]

@@ -17,9 +17,9 @@ from robofarm.cli.common import (
     Subparsers,
     add_db,
     add_farm,
-    positive_float,
     positive_int,
     seed_number,
+    trial_seconds,
 )
 
 __all__ = ["add_parsers"]
@@ -127,7 +127,7 @@ def add_parsers(sub: Subparsers) -> None:
         "--preset", choices=sorted(PRESETS), help="physics without --from-run (run default)"
     )
     study.add_argument(
-        "--duration", type=positive_float, help="trial seconds without --from-run (run default)"
+        "--duration", type=trial_seconds, help="trial seconds without --from-run (run default)"
     )
     study.add_argument("--terrain", choices=("rough", "flat"), help="terrain without --from-run")
     study.add_argument("--seed", type=seed_number, default=0, help="the job's seed (default 0)")

@@ -98,6 +98,21 @@ def positive_float(text: str) -> float:
     return value
 
 
+def trial_seconds(text: str) -> float:
+    """A trial's ``--duration``: a finite number of seconds > 0, at most what a run's config
+    allows (``MAX_TRIAL_SECONDS``), so that ``1e300`` is refused with the rule, not
+    simulated until the machine is switched off."""
+    from robofarm.worker.presets import MAX_TRIAL_SECONDS
+
+    value = positive_float(text)
+    if value > MAX_TRIAL_SECONDS:
+        raise argparse.ArgumentTypeError(
+            f"must be at most {MAX_TRIAL_SECONDS:g} simulated seconds (as a run's duration), "
+            f"got {text[:40]!r}"
+        )
+    return value
+
+
 def read_genome(path: str) -> robot.Genome:
     """A genome from a file, or from standard input for ``-``; errors name the file."""
     from robofarm import robot
@@ -252,8 +267,14 @@ def add_concurrent_runs(parser: argparse.ArgumentParser) -> None:
 
 def add_trial(parser: argparse.ArgumentParser, presets: list[str]) -> None:
     """The flags that say which trial of a genome file: as ``evaluate`` takes them."""
+    from robofarm.worker.presets import MAX_TRIAL_SECONDS
+
     parser.add_argument("--preset", choices=presets, help="physics (default paper)")
-    parser.add_argument("--duration", type=positive_float, help="simulated seconds (30)")
+    parser.add_argument(
+        "--duration",
+        type=trial_seconds,
+        help=f"simulated seconds, at most {MAX_TRIAL_SECONDS:g} (default: the preset's, 30)",
+    )
     parser.add_argument("--terrain", choices=["rough", "flat"], help="the ground (rough)")
     parser.add_argument(
         "--params", help="controller parameters instead of the genome's own (as evaluate)"

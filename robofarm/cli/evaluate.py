@@ -7,12 +7,12 @@ import argparse
 from robofarm.cli.common import (
     Subparsers,
     UsageError,
-    positive_float,
     positive_int,
     print_json,
     read_genome,
     read_params,
     seed_number,
+    trial_seconds,
 )
 
 
@@ -49,7 +49,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Subparsers) -> None:
     """``evaluate``."""
-    from robofarm.worker.presets import PRESETS
+    from robofarm.worker.presets import MAX_TRIAL_SECONDS, PRESETS
 
     presets = sorted(PRESETS)
     ev = sub.add_parser("evaluate", help="simulate a genome (optionally learning first)")
@@ -57,7 +57,11 @@ def add_parsers(sub: Subparsers) -> None:
     ev.add_argument("--preset", choices=presets, default="paper")
     ev.add_argument("--learn", type=positive_int, default=1, help="BO samples (1 = no learning)")
     ev.add_argument("--seed", type=seed_number, default=0, help="seed of the learner")
-    ev.add_argument("--duration", type=positive_float, help="simulated seconds (default 30)")
+    ev.add_argument(
+        "--duration",
+        type=trial_seconds,
+        help=f"simulated seconds, at most {MAX_TRIAL_SECONDS:g} (default: the preset's, 30)",
+    )
     ev.add_argument(
         "--terrain",
         choices=["rough", "flat"],
