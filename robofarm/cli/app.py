@@ -18,6 +18,7 @@ from robofarm.cli import (
     budget,
     config,
     evaluate,
+    export,
     genome,
     node,
     posthoc,
@@ -91,6 +92,7 @@ def build_parser() -> Parser:
     genome.add_parsers(sub)
     evaluate.add_parsers(sub)
     render.add_parsers(sub)
+    export.add_parsers(sub)
     view.add_parsers(sub)
     runs.add_parsers(sub)
     config.add_parsers(sub)

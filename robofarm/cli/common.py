@@ -13,6 +13,7 @@ import math
 import shlex
 import sys
 from collections.abc import Callable
+from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, TypeAlias
 
 if TYPE_CHECKING:
@@ -157,6 +158,22 @@ def read_params(text: str, expected: int) -> tuple[float, ...]:
     if not all(0.0 <= v <= 1.0 for v in values):
         raise UsageError("--params: every value must lie in [0, 1]")
     return tuple(float(v) for v in values)
+
+
+def output_file(path: str, *, flag: str, force: bool) -> Path:
+    """Where a command may write its output: ``path``, unless a file is there already and
+    ``--force`` was not given (exit 2 naming both), since an image, video or genome written
+    over is lost without a trace."""
+    target = Path(path)
+    if not force and (target.exists() or target.is_symlink()):
+        raise UsageError(f"{flag}: {path} exists; add --force to overwrite it")
+    return target
+
+
+def add_force(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--force", action="store_true", help="overwrite output files that exist (default: refuse)"
+    )
 
 
 def print_json(data: object) -> None:

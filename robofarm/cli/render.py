@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from robofarm.cli.common import (
     Subparsers,
     UsageError,
     add_db,
+    add_force,
     add_trial,
+    output_file,
     positive_float,
     positive_int,
     print_json,
@@ -66,14 +67,20 @@ def cmd_render(args: argparse.Namespace) -> int:
         if args.params is not None:
             params = read_params(args.params, len(params))
     still = args.out if args.out is not None else None if args.video else "robot.png"
+    still_path = None if still is None else output_file(still, flag="--out", force=args.force)
+    video_path = (
+        None if args.video is None else output_file(args.video, flag="--video", force=args.force)
+    )
+    if still_path is not None and still_path == video_path:
+        raise UsageError("--out, --video: give two different files")
     width, height = args.size
     job = RenderJob(
         genome=genome,
         params=tuple(params),
         preset=preset,
         view=View(width=width, height=height, camera=args.camera, fps=args.fps),
-        still=None if still is None else Path(still),
-        video=None if args.video is None else Path(args.video),
+        still=still_path,
+        video=video_path,
         recorded=recorded,
     )
     report = render_command(job, progress=not args.json)
@@ -110,5 +117,6 @@ def add_parsers(sub: Subparsers) -> None:
         default="track",
         help="track: follows the core; side, top: fixed, framing the whole walk",
     )
+    add_force(draw)
     draw.add_argument("--json", action="store_true", help="print one JSON object, no bar")
     draw.set_defaults(func=cmd_render)

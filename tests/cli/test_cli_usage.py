@@ -17,7 +17,7 @@ def test_robofarm_alone_prints_the_usage_with_the_commands(
     assert main([]) == 2
     err = capsys.readouterr().err
     assert err.startswith("usage: robofarm")
-    for command in ("run", "evaluate", "study", "coordinator", "config"):
+    for command in ("run", "evaluate", "study", "coordinator", "export", "config"):
         assert f"\n    {command} " in err, command
     assert "required" not in err
 

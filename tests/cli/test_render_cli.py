@@ -38,7 +38,8 @@ def test_the_fitness_printed_with_a_video_is_evaluates(
     assert report["displacement"] == evaluated["displacement"]
     assert report["frames"] == 11 and iio.imread(video).shape == (11, 120, 160, 3)
     assert "still" not in report and not (tmp_path / "robot.png").exists()
-    text = run_cli("render", str(genome_file), *trial, *SMALL, "--video", str(video))
+    again = ("--video", str(video), "--force")
+    text = run_cli("render", str(genome_file), *trial, *SMALL, *again)
     assert f"fitness: {evaluated['fitness']:.4f} m" in text.stdout.splitlines()[-1]
 
 
