@@ -42,6 +42,11 @@ class StudyCreate(BaseModel):
 
     preset: Literal["paper-study"] | None = None
     design: dict[str, JsonValue] | None = Field(None, description="the design, as its TOML")
+    confirm: bool = Field(
+        False,
+        description="make it even above the cost threshold (1 CPU-hour, as POST /jobs; the "
+        "paper-study is about 35,000): without it such a study is a 422 saying its cost",
+    )
 
 
 class StudyRunPublic(BaseModel):

@@ -54,7 +54,7 @@ class ProgressBar:
         ted = "-" if progress.diversity is None else f"{progress.diversity:.2f}"
         paper = "-" if progress.diversity_paper is None else f"{progress.diversity_paper:.2f}"
         postfix = (
-            f"gen {progress.generation}/{progress.last_generation} "
+            f"gen {progress.generation} of 0-{progress.last_generation} "
             f"robots {progress.robots_done}/{progress.robots_total} best {best} "
             f"TED {ted} paper TED {paper}"
         )
@@ -104,8 +104,8 @@ class GenerationLog:
         elapsed = round(time.monotonic() - self._started)
         hours, rest = divmod(elapsed, 3600)
         self._log(
-            f"run {progress.run_id}: generation {progress.generation}/"
-            f"{progress.last_generation}, {progress.run_robots_done:,}/"
+            f"run {progress.run_id}: generation {progress.generation} of "
+            f"0-{progress.last_generation}, {progress.run_robots_done:,}/"
             f"{progress.run_robots_total:,} robots, best {best} "
             f"(elapsed {hours}:{rest // 60:02d}:{rest % 60:02d})"
         )
@@ -115,7 +115,15 @@ class GenerationLog:
 
 
 ShownProgress = Literal["bars", "lines"]
-"""How ``serve_runs`` shows each run it drives: a bar (a terminal) or a log line a generation."""
+"""How a run being driven is shown: a bar (a terminal) or a log line a generation."""
+
+
+def shown_progress(*, quiet: bool = False, stream: TextIO | None = None) -> ShownProgress:
+    """How a command shows the runs it drives: a bar where ``stream`` (standard error) is a
+    terminal and nothing asks for quiet (``--json``), else a line a generation, since a bar
+    off a terminal is a carriage-return redraw that a log or CI keeps as one long line."""
+    stream = sys.stderr if stream is None else stream
+    return "bars" if stream.isatty() and not quiet else "lines"
 
 
 class _RunProgress:
@@ -171,17 +179,21 @@ def drive(
     *,
     local: bool,
     ray_address: str | None,
-    progress: bool,
+    progress: ShownProgress | None,
     lease_ttl: float = 60.0,
+    log: Callable[[str], None] = print,
 ) -> dict[str, object]:
-    """Drive ``run_id`` to its end in this process; the finished run's summary.
+    """Drive ``run_id`` to its end in this process; the finished run's summary. Its
+    progress is a bar, a ``log`` line a generation, or (None) not shown.
 
     SIGINT and SIGTERM stop it cleanly (``robofarm.coordinator.stopping``): ``Stopped`` naming the
     run
     is raised once its lease is released and the farm is shut down.
     """
     with stop_on_signals():
-        bar = ProgressBar(enabled=progress)
+        bar: ProgressBar | GenerationLog = (
+            GenerationLog(log) if progress == "lines" else ProgressBar(enabled=progress == "bars")
+        )
         try:
             dispatcher = make_dispatcher(local=local, ray_address=ray_address)
             try:

@@ -18,13 +18,20 @@ __all__ = ["drive_job", "job_summary", "jobs_table"]
 
 
 class _Bar:
-    """A tqdm bar of the job's tasks on a terminal, nothing elsewhere."""
+    """A tqdm bar of the job's tasks on a terminal; elsewhere (a log, CI) a line at each
+    tenth of them, as a coordinator logs a job, for a bar off a terminal is one long line
+    of carriage returns."""
 
     def __init__(self, enabled: bool) -> None:
+        from robofarm.coordinator.work import JobLog
+
         self._enabled = enabled and sys.stderr.isatty()
+        self._lines = JobLog(_to_stderr) if enabled and not self._enabled else None
         self._bar: object | None = None
 
     def __call__(self, status: JobStatus) -> None:
+        if self._lines is not None:
+            self._lines(status)
         if not self._enabled:
             return
         from tqdm import tqdm
@@ -47,6 +54,11 @@ class _Bar:
 
             assert isinstance(self._bar, tqdm)
             self._bar.close()
+
+
+def _to_stderr(message: str) -> None:
+    sys.stderr.write(f"robofarm: {message}\n")
+    sys.stderr.flush()
 
 
 def job_summary(sessions: db.SessionFactory, job_id: int) -> dict[str, object]:

@@ -133,6 +133,28 @@ PRESETS: dict[str, PhysicsPreset] = {
 }
 
 
+MEASURED_TRIAL_SECONDS: dict[str, float] = {
+    "paper": 2.6499,
+    "fast": 0.4779,
+    "paper-v1": 2.6499,
+    "fast-v1": 0.4779,
+}
+"""CPU seconds one 30-s trial of a 20-module robot takes under each preset, measured with
+``robofarm bench sim`` (docs/benchmarks.md); the v1 presets, never timed apart, are given
+their integrator's figure. What a plan of runs is estimated to cost before anything of it
+has run here (``experiments.cost``): a figure, not a promise."""
+
+
+def estimated_trial_seconds(preset: str, duration: float) -> float:
+    """CPU seconds of one trial of ``duration`` simulated seconds under ``preset``, from
+    ``MEASURED_TRIAL_SECONDS`` (a trial's cost grows with its length)."""
+    try:
+        measured = MEASURED_TRIAL_SECONDS[preset]
+    except KeyError:
+        raise ValueError(f"preset: must be one of {', '.join(PRESETS)}, got {preset!r}") from None
+    return measured * duration / PAPER.duration
+
+
 def get_preset(name: str) -> PhysicsPreset:
     try:
         return PRESETS[name]

@@ -16,7 +16,9 @@ from sqlalchemy.orm import Session
 from robofarm import db
 from robofarm.api.deps import MAX_ID, SessionDep
 from robofarm.api.study_schemas import ConditionPublic, StudyCreate, StudyPublic, StudyRunPublic
+from robofarm.experiments.cost import runs_cost
 from robofarm.experiments.design import StudyDesign, StudyError, parse_design, study_preset
+from robofarm.experiments.posthoc import YES_ABOVE_CPU_HOURS
 from robofarm.experiments.studies import StudyProgress, study_progress
 from robofarm.worker.stack import current_without_mujoco
 
@@ -81,8 +83,22 @@ def _study_or_404(session: Session, study_id: int) -> db.StudyRow:
 def create_study(body: StudyCreate, session: SessionDep) -> StudyPublic:
     """Queue every run of a design. The whole design, every condition's config included,
     is validated before anything is written, and the study and its runs are one
-    transaction: a bad value is a 422 naming the design's field and leaves nothing."""
+    transaction: a bad value is a 422 naming the design's field and leaves nothing; so is
+    a study above the cost threshold without ``confirm``, whose message says the cost
+    (``robofarm study create``'s ``--yes``)."""
     design = _design(body)
+    cost = runs_cost([run.config for run in design.runs()])
+    if cost.needs_yes and not body.confirm:
+        raise RequestValidationError(
+            [
+                {
+                    "type": "value_error",
+                    "loc": ("body", "confirm"),
+                    "msg": f"{cost.cost_line()}; above the {YES_ABOVE_CPU_HOURS:g} CPU-hour "
+                    "threshold: send confirm: true to make it",
+                }
+            ]
+        )
     runs = [
         db.NewStudyRun(
             config=run.config.model_dump(mode="json"), seed=run.seed, condition=run.condition.label

@@ -176,6 +176,13 @@ def add_force(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def wants_bar(args: argparse.Namespace) -> bool:
+    """Whether a command shows a progress bar: only on a terminal, and not with ``--json``.
+    Off a terminal tqdm's carriage-return redraws would reach a log or CI as one endless
+    line; a command's result (or its line a generation) says enough there."""
+    return not getattr(args, "json", False) and sys.stderr.isatty()
+
+
 def print_json(data: object) -> None:
     print(json.dumps(data, indent=2))
 

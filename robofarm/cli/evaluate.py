@@ -13,6 +13,7 @@ from robofarm.cli.common import (
     read_params,
     seed_number,
     trial_seconds,
+    wants_bar,
 )
 
 
@@ -37,7 +38,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         preset=preset,
         learn=args.learn,
         seed=args.seed,
-        progress=not args.json,
+        progress=wants_bar(args),
         params=params,
     )
     if args.json:

@@ -84,7 +84,7 @@ def _drive(sessions: SessionFactory, job_id: int, args: argparse.Namespace) -> i
             job_id,
             local=args.local,
             ray_address=args.ray_address,
-            progress=not args.json,
+            progress=not args.json or not sys.stderr.isatty(),
             lease_ttl=args.lease_ttl,
         )
     except Stopped:
@@ -138,17 +138,24 @@ def cmd_posthoc(args: argparse.Namespace) -> int:
 
 
 def confirm_cost(
-    command: str, line: str, evaluations: int, hours: float | None, *, yes: bool
+    command: str,
+    line: str,
+    evaluations: int,
+    hours: float | None,
+    *,
+    yes: bool,
+    what: str = "job",
 ) -> None:
-    """Print what the job will cost and refuse one above the threshold without ``--yes``
-    (exit 2), before anything is written: every job command's check (``budget_cli``)."""
+    """Print what the job (or ``what``: a study) will cost and refuse one above the
+    threshold without ``--yes`` (exit 2), before anything is written: every command that
+    makes work's check (``budget``, ``study create``)."""
     from robofarm.experiments.posthoc import YES_ABOVE_CPU_HOURS, needs_yes
 
     sys.stderr.write(f"robofarm {command}: {line}\n")
     if needs_yes(evaluations, hours) and not yes:
         cost = f"{evaluations:,} evaluations" if hours is None else f"{hours:,.1f} CPU-hours"
         raise _Error(
-            f"--yes: this job costs {cost}, above the {YES_ABOVE_CPU_HOURS:g} CPU-hour "
+            f"--yes: this {what} costs {cost}, above the {YES_ABOVE_CPU_HOURS:g} CPU-hour "
             "threshold; add --yes to make it"
         )
 

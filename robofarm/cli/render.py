@@ -18,6 +18,7 @@ from robofarm.cli.common import (
     read_params,
     seed_number,
     trial_preset,
+    wants_bar,
 )
 
 
@@ -83,7 +84,7 @@ def cmd_render(args: argparse.Namespace) -> int:
         video=video_path,
         recorded=recorded,
     )
-    report = render_command(job, progress=not args.json)
+    report = render_command(job, progress=wants_bar(args))
     if args.json:
         print_json(report)
     else:

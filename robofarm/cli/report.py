@@ -13,6 +13,7 @@ from robofarm.cli.common import (
     positive_int,
     print_json,
     sessions_for,
+    wants_bar,
 )
 
 
@@ -21,7 +22,7 @@ def cmd_recheck(args: argparse.Namespace) -> int:
     existing_run(sessions, args.run, args.db)  # before loading the simulator
     from robofarm.experiments.recheck import recheck, recheck_text
 
-    report = recheck(sessions, args.run, top=args.top, preset=args.preset, progress=not args.json)
+    report = recheck(sessions, args.run, top=args.top, preset=args.preset, progress=wants_bar(args))
     if args.json:
         print_json(report)
     else:

@@ -43,13 +43,16 @@ def cmd_run(args: argparse.Namespace) -> int:
             f"run {run_id} queued; a coordinator drives it: `robofarm coordinator{on_db}` "
             f"(or `robofarm serve{on_db}`)\n"
         )
-        print(run_id)
+        if args.json:
+            print_json({"run": run_id, "status": "queued"})
+        else:
+            print(run_id)  # alone on its line: scripts read it with $(robofarm run --queue-only)
         return 0
     sys.stderr.write(
         f"run {run_id} created; resume it with "
         f"`robofarm resume {run_id}{on_db}{farm_options(args)}`\n"
     )
-    return _drive_and_report(sessions, run_id, args)
+    return _drive_and_report(sessions, run_id, args, command="run")
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
@@ -68,7 +71,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
         raise UsageError(f"run {run.id}: is {run.status}, nothing to resume")
     _refuse_other_physics(run)
     _await_lease(sessions, run, args)
-    return _drive_and_report(sessions, run.id, args)
+    return _drive_and_report(sessions, run.id, args, command="resume")
 
 
 def _refuse_other_physics(run: RunRow) -> None:
@@ -151,16 +154,28 @@ def _finished_summary(sessions: SessionFactory, run: RunRow) -> dict[str, object
     }
 
 
-def _drive_and_report(sessions: SessionFactory, run_id: int, args: argparse.Namespace) -> int:
-    from robofarm.coordinator.driving import drive
+def _drive_and_report(
+    sessions: SessionFactory, run_id: int, args: argparse.Namespace, *, command: str
+) -> int:
+    """Drive the run here, showing it as ``robofarm coordinator`` does: a bar on a
+    terminal, else a line a generation (``--json`` on a terminal: nothing, stdout is JSON)."""
+    from robofarm.coordinator.driving import ShownProgress, drive, shown_progress
+
+    shown = shown_progress(quiet=args.json)
+    progress: ShownProgress | None = None if args.json and sys.stderr.isatty() else shown
+
+    def log(message: str) -> None:
+        sys.stderr.write(f"robofarm {command}: {message}\n")
+        sys.stderr.flush()
 
     summary = drive(
         sessions,
         run_id,
         local=args.local,
         ray_address=args.ray_address,
-        progress=not args.json,
+        progress=progress,
         lease_ttl=args.lease_ttl,
+        log=log,
     )
     _print_summary(summary, json_output=args.json)
     return 0
@@ -185,9 +200,7 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
     generation, so that a coordinator never stays silent for the minutes a run takes."""
     from tqdm import tqdm
 
-    from robofarm.coordinator.driving import serve_runs
-
-    bars = sys.stderr.isatty() and not args.json
+    from robofarm.coordinator.driving import serve_runs, shown_progress
 
     def log(message: str) -> None:
         tqdm.write(f"robofarm coordinator: {message}", file=sys.stderr)  # above any bars
@@ -201,7 +214,7 @@ def cmd_coordinator(args: argparse.Namespace) -> int:
         lease_ttl=args.lease_ttl,
         log=log,
         concurrent_runs=args.concurrent_runs,
-        progress="bars" if bars else "lines",
+        progress=shown_progress(quiet=args.json),
     )
     if args.json:
         print_json({"finished_runs": finished})
@@ -248,7 +261,10 @@ def add_parsers(sub: Subparsers) -> None:
     run.add_argument("--seed", type=seed_number)
     run.add_argument("--name", help="a label for the run")
     run.add_argument(
-        "--queue-only", action="store_true", help="only create the run (status queued)"
+        "--queue-only",
+        action="store_true",
+        help="only create the run (status queued) and print its id, or with --json "
+        '{"run": ID, "status": "queued"}; a coordinator drives it',
     )
     add_db(run)
     add_farm(run)

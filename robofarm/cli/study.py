@@ -57,7 +57,19 @@ def cmd_create(args: argparse.Namespace) -> int:
     if (args.file is None) == (args.preset is None):
         raise _Error("study create: give a FILE.toml or --preset, one of them")
     design = study_preset(args.preset) if args.file is None else read_design(args.file)
+    from robofarm.cli.posthoc import confirm_cost
     from robofarm.db.naming import db_option
+    from robofarm.experiments.cost import runs_cost
+
+    cost = runs_cost([run.config for run in design.runs()])
+    confirm_cost(
+        "study create",
+        cost.cost_line(),
+        cost.evaluations,
+        cost.cpu_hours,
+        yes=args.yes,
+        what="study",
+    )
     from robofarm.experiments.studies import create_study
 
     study_id, run_ids = create_study(_sessions(args.db, create=True), design)
@@ -193,8 +205,9 @@ def cmd_resume(args: argparse.Namespace) -> int:
         return 0
     from tqdm import tqdm
 
-    from robofarm.coordinator.driving import (
-        serve_runs,  # only now: it loads the farm and the learner
+    from robofarm.coordinator.driving import (  # only now: it loads the farm and the learner
+        serve_runs,
+        shown_progress,
     )
 
     def log(message: str) -> None:
@@ -209,7 +222,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
         lease_ttl=args.lease_ttl,
         log=log,
         concurrent_runs=args.concurrent_runs,
-        progress="bars" if sys.stderr.isatty() and not args.json else "lines",
+        progress=shown_progress(quiet=args.json),
         run_ids=set(free),
     )
     print(f"study {args.study}: drove {driven} runs to their end")
@@ -229,6 +242,12 @@ def add_parsers(sub: Subparsers) -> None:
         "file", nargs="?", help="the design, a TOML file (see docs/guide.md, Studies)"
     )
     create.add_argument("--preset", help="a shipped design instead: paper-study")
+    create.add_argument(
+        "--yes",
+        action="store_true",
+        help="make a study above the cost threshold (1 CPU-hour, as posthoc; the cost is "
+        "printed first)",
+    )
     add_db(create)
     create.set_defaults(func=cmd_create)
 

@@ -61,8 +61,20 @@ def test_a_bad_level_is_422_naming_the_field_and_writes_nothing(
     assert client.post("/studies", json={"preset": "nope"}).status_code == 422
 
 
+def test_paper_study_needs_confirm_and_says_its_cost(
+    client: TestClient, sessions: db.SessionFactory
+) -> None:
+    refused = client.post("/studies", json={"preset": "paper-study"})
+    assert refused.status_code == 422
+    (error,) = refused.json()["detail"]
+    assert error["loc"] == ["body", "confirm"]
+    assert error["msg"].startswith("48 runs, 48,052,800 evaluations: about 35,")
+    assert "send confirm: true" in error["msg"]
+    assert client.get("/studies").json() == [] and run_count(sessions) == 0
+
+
 def test_paper_study_preset_queues_48_runs(client: TestClient) -> None:
-    study = client.post("/studies", json={"preset": "paper-study"}).json()
+    study = client.post("/studies", json={"preset": "paper-study", "confirm": True}).json()
     assert study["runs"] == 48 and len(study["conditions"]) == 4
     assert study["conditions"][0]["max_evaluations"] == 12 * 1_002_000
 

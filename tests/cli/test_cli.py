@@ -130,7 +130,7 @@ def test_evaluate_with_given_params_equals_the_genome_carrying_them(tmp_path) ->
         ),
         (("run", "--set", "nonsense"), None, "--set 'nonsense': expected key=value"),
         (("runs", "--db", "mysql+nothing://x"), None, "database url:"),
-        (("bench", "everything"), None, "argument which: invalid choice"),
+        (("bench", "everything"), None, "argument BENCHMARK: invalid choice"),
     ],
 )
 def test_bad_input_exits_2_with_one_line(

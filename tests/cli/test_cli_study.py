@@ -39,9 +39,32 @@ def _runs(url: str) -> list[db.RunRow]:
         engine.dispose()
 
 
-def test_paper_study_preset_queues_48_runs_without_ray_or_mujoco(workdir: Path) -> None:
+def test_paper_study_costs_35000_cpu_hours_and_needs_yes(workdir: Path) -> None:
     url = f"sqlite:///{workdir / 's.sqlite'}"
     out = probe(workdir, "study", "create", "--preset", "paper-study", "--db", url)
+    assert out.returncode == 2
+    cost, refusal = out.stderr.splitlines()
+    assert cost.startswith("robofarm study create: 48 runs, 48,052,800 evaluations: about ")
+    hours = float(cost.split("about ")[1].split(" CPU-hours")[0].replace(",", ""))
+    assert 34_000 < hours < 36_000  # the paper's study under its own physics
+    assert refusal.startswith("robofarm: error: --yes: this study costs 35,")
+    assert "add --yes" in refusal
+    assert out.heavy == [] and not (workdir / "s.sqlite").exists()  # nothing written
+
+
+def test_a_small_study_is_made_without_yes_its_cost_printed(workdir: Path) -> None:
+    path = workdir / "tiny.toml"
+    path.write_text(TOML)
+    url = f"sqlite:///{workdir / 's.sqlite'}"
+    out = probe(workdir, "study", "create", str(path), "--db", url)
+    assert out.returncode == 0, out.stderr
+    assert out.stderr.startswith("robofarm study create: 8 runs, ")
+    assert "CPU-hours at an estimated" in out.stderr.splitlines()[0]
+
+
+def test_paper_study_preset_queues_48_runs_without_ray_or_mujoco(workdir: Path) -> None:
+    url = f"sqlite:///{workdir / 's.sqlite'}"
+    out = probe(workdir, "study", "create", "--preset", "paper-study", "--yes", "--db", url)
     assert out.returncode == 0, out.stderr
     assert out.heavy == []  # no farm, no simulator: queueing is writing rows
     assert out.stdout.strip() == "1"

@@ -250,7 +250,7 @@ def test_a_coordinator_off_a_terminal_logs_a_line_per_generation_of_each_run(
     for run_id in (1, 2):
         for generation in range(3):
             line = (
-                rf"^robofarm coordinator: run {run_id}: generation {generation}/2, "
+                rf"^robofarm coordinator: run {run_id}: generation {generation} of 0-2, "
                 rf"{4 + 4 * generation}/12 robots, best -?\d+\.\d{{3}} "
                 r"\(elapsed \d+:\d\d:\d\d\)$"
             )
