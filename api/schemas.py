@@ -11,6 +11,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, StrictInt, field_validator
 
+from robofarm.coordinator.config import GENERATIONS_MEANING
 from robofarm.worker.stack import UNKNOWN
 
 RunStatus = Literal["queued", "running", "finished", "failed", "cancelled"]
@@ -44,9 +45,13 @@ class RunCreate(BaseModel):
         },
     )
 
-    preset: Preset = "quick"
+    preset: Preset = Field(
+        "quick", description="the run preset the overrides apply over: quick (the default) or paper"
+    )
     overrides: dict[str, JsonValue] = Field(
-        default_factory=dict, description="config keys over the preset, dotted for nesting"
+        default_factory=dict,
+        description="config keys over the preset, dotted for nesting (`robofarm config show "
+        f"PRESET` lists them with their meanings); generations counts the {GENERATIONS_MEANING}",
     )
     seed: StrictInt | None = Field(
         None, description="the run's seed (default: the preset's, 0); a JSON integer"
@@ -110,7 +115,11 @@ class RunProgress(RunDetail):
     Progress``), read from the database so any client sees any coordinator's run."""
 
     coordinator: str | None = Field(description="the coordinator holding the run's lease")
-    last_generation: int = Field(description="the final generation's index (0: initial)")
+    last_generation: int = Field(
+        description="the final generation's index: 0 is the initial population, so a run "
+        "evaluates generations 0 to last_generation (the config's generations, or what "
+        "max_evaluations allows)"
+    )
     current_generation: int = Field(description="the generation being evaluated, or the last")
     max_evaluations: int
     live_evaluations: int = Field(

@@ -11,21 +11,14 @@ import copy
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Final, Literal
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from robofarm.coordinator.limits import Limits
+from robofarm.coordinator.run_presets import GENERATIONS_MEANING as GENERATIONS_MEANING
 from robofarm.coordinator.run_presets import PRESET_OVERRIDES as PRESET_OVERRIDES
 from robofarm.worker.presets import MAX_TRIAL_SECONDS, PRESETS
-
-GENERATIONS_MEANING: Final = (
-    "generations after the initial population, which is generation 0: generations=N "
-    "evaluates generations 0 to N, N + 1 populations in all (generations=2: 0, 1 and 2)"
-)
-"""What ``generations`` counts, said in the same words wherever it is shown (the config's
-description, ``robofarm run --help``, the API schema), since a count that leaves the initial
-population out is easy to read as one that includes it."""
 
 
 def _not_a_bool(value: object) -> object:

@@ -1,5 +1,6 @@
 """The run presets (``robofarm run --preset``, ``config show``, the API's ``preset``): the
-keys each sets over ``RunConfig``'s defaults, which are the paper's.
+keys each sets over ``RunConfig``'s defaults, which are the paper's; and what the
+``generations`` key counts, said in the help as in the config.
 
 Kept apart from ``coordinator.config`` so that the command line lists them without
 importing pydantic: ``robofarm --help`` answers at once.
@@ -7,9 +8,9 @@ importing pydantic: ``robofarm --help`` answers at once.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Final
 
-__all__ = ["PRESET_OVERRIDES"]
+__all__ = ["GENERATIONS_MEANING", "PRESET_OVERRIDES"]
 
 PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
     "paper": {},
@@ -24,3 +25,12 @@ PRESET_OVERRIDES: dict[str, dict[str, Any]] = {
         "duration": 8.0,
     },
 }
+
+GENERATIONS_MEANING: Final = (
+    "generations evolved after the initial population, which is generation 0: "
+    "generations=N evaluates generations 0 to N, N + 1 populations in all "
+    "(generations=2: 0, 1 and 2)"
+)
+"""What ``generations`` counts, said in the same words wherever it is shown (the config's
+description, ``robofarm run --help``, the API schema), since a count that leaves the initial
+population out is easy to read as one that includes it."""

@@ -58,7 +58,8 @@ def add_parsers(sub: Subparsers) -> None:
     bench.add_argument(
         "--reference",
         default="../shared/reference",
-        help="model, paper: the paper reference harness (its paper-model and paper-eval)",
+        help="model, paper: the paper reference harness (its paper-model and paper-eval; "
+        "default %(default)s)",
     )
     bench.add_argument(
         "--duration",
@@ -71,7 +72,12 @@ def add_parsers(sub: Subparsers) -> None:
         help="paper: also replay the paper's own compiled model in this MuJoCo (the floor)",
     )
     bench.add_argument("--json", action="store_true", help="one line of JSON")
-    bench.add_argument("--repeats", type=positive_int, default=5)
+    bench.add_argument(
+        "--repeats",
+        type=positive_int,
+        default=5,
+        help="sim, render, cli: timings of each, the fastest reported (default %(default)s)",
+    )
     bench.add_argument(
         "--robots",
         type=positive_int,
@@ -98,7 +104,8 @@ def add_parsers(sub: Subparsers) -> None:
         "--first-robot",
         type=seed_number,
         default=1,
-        help="learn-reference: the robots are `genome random --seed N` from N = this on",
+        help="learn-reference: the robots are `genome random --seed N` from N = this on "
+        "(default %(default)s)",
     )
     bench.add_argument(
         "--bo-seeds",

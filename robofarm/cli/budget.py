@@ -115,16 +115,21 @@ def add_parsers(sub: Subparsers) -> None:
         help="the best this many of the run's last population (each learns twice)",
     )
     study.add_argument(
-        "--max-samples", type=positive_int, default=300, help="most samples per robot (300)"
+        "--max-samples",
+        type=positive_int,
+        default=300,
+        help="most samples per robot (default %(default)s)",
     )
     study.add_argument(
         "--patience",
         type=positive_int,
         default=50,
-        help="stop after this many without a new best (50)",
+        help="stop after this many without a new best (default %(default)s)",
     )
     study.add_argument(
-        "--preset", choices=sorted(PRESETS), help="physics without --from-run (run default)"
+        "--preset",
+        choices=sorted(PRESETS),
+        help="physics without --from-run (default: a run's, paper)",
     )
     study.add_argument(
         "--duration", type=trial_seconds, help="trial seconds without --from-run (run default)"
@@ -144,7 +149,7 @@ def add_parsers(sub: Subparsers) -> None:
     report.add_argument(
         "job", nargs="?", type=positive_int, help="job id (default: latest finished)"
     )
-    report.add_argument("--out", default="budget-report", help="directory (budget-report)")
+    report.add_argument("--out", default="budget-report", help="directory (default %(default)s)")
     report.add_argument("--force", action="store_true", help="write over our own files there")
     add_db(report)
     report.set_defaults(func=cmd_budget_report)

@@ -259,7 +259,12 @@ def add_farm(parser: argparse.ArgumentParser, *, json_summary: bool = True) -> N
         "robofarm serve: in one child process, so the API keeps its core)",
     )
     if json_summary:
-        parser.add_argument("--json", action="store_true", help="print a JSON summary, no bar")
+        parser.add_argument(
+            "--json",
+            action="store_true",
+            help="print a JSON summary, no bar (off a terminal a line a generation still goes "
+            "to standard error)",
+        )
     parser.add_argument(
         "--lease-ttl",
         type=positive_float,
@@ -271,7 +276,10 @@ def add_farm(parser: argparse.ArgumentParser, *, json_summary: bool = True) -> N
 def add_polling(parser: argparse.ArgumentParser) -> None:
     """The flags of a long-lived coordinator (``robofarm coordinator`` and ``serve``)."""
     parser.add_argument(
-        "--poll", type=positive_float, default=5.0, help="seconds between looks for new runs"
+        "--poll",
+        type=positive_float,
+        default=5.0,
+        help="seconds between looks for new runs (default %(default)g)",
     )
     add_concurrent_runs(parser)
 
@@ -293,7 +301,12 @@ def add_trial(parser: argparse.ArgumentParser, presets: list[str]) -> None:
     """The flags that say which trial of a genome file: as ``evaluate`` takes them."""
     from robofarm.worker.presets import MAX_TRIAL_SECONDS
 
-    parser.add_argument("--preset", choices=presets, help="physics (default paper)")
+    parser.add_argument(
+        "--preset",
+        choices=presets,
+        help="the physics preset (default paper, the paper's model; robofarm run "
+        "defaults to quick, in fast physics)",
+    )
     parser.add_argument(
         "--duration",
         type=trial_seconds,

@@ -55,8 +55,19 @@ def add_parsers(sub: Subparsers) -> None:
     presets = sorted(PRESETS)
     ev = sub.add_parser("evaluate", help="simulate a genome (optionally learning first)")
     ev.add_argument("file", help="genome JSON file, or - for standard input")
-    ev.add_argument("--preset", choices=presets, default="paper")
-    ev.add_argument("--learn", type=positive_int, default=1, help="BO samples (1 = no learning)")
+    ev.add_argument(
+        "--preset",
+        choices=presets,
+        default="paper",
+        help="the physics preset (default %(default)s, the paper's model; robofarm run "
+        "defaults to quick, in fast physics)",
+    )
+    ev.add_argument(
+        "--learn",
+        type=positive_int,
+        default=1,
+        help="BO samples (default %(default)s: no learning)",
+    )
     ev.add_argument("--seed", type=seed_number, default=0, help="seed of the learner")
     ev.add_argument(
         "--duration",

@@ -63,5 +63,10 @@ def add_parsers(sub: Subparsers) -> None:
     presets = sorted(PRESETS)
     mj = sub.add_parser("mjcf", help="MJCF of a genome on the terrain, for MuJoCo's viewer")
     mj.add_argument("file", help="genome JSON file, or - for standard input")
-    mj.add_argument("--preset", choices=presets, default="paper")
+    mj.add_argument(
+        "--preset",
+        choices=presets,
+        default="paper",
+        help="the physics preset (default %(default)s)",
+    )
     mj.set_defaults(func=cmd_mjcf)

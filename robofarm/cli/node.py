@@ -59,13 +59,22 @@ def add_parsers(sub: Subparsers) -> None:
         "token: a new cluster token; env: the Ray settings robofarm uses, as export lines",
     )
     node.add_argument("--address", help="worker: the head's HOST:PORT (default $RAY_ADDRESS)")
-    node.add_argument("--port", type=positive_int, default=6379, help="head: GCS port (6379)")
+    node.add_argument(
+        "--port", type=positive_int, default=6379, help="head: GCS port (default %(default)s)"
+    )
     node.add_argument("--num-cpus", type=positive_int, help="CPUs this node offers (all)")
     node.add_argument("--node-ip-address", help="the IP other nodes reach this one at")
     node.add_argument("--temp-dir", help="Ray's session and log directory")
     node.add_argument("--serve", action="store_true", help="head: also run `robofarm serve`")
-    node.add_argument("--api-host", default="127.0.0.1", help="--serve: API bind address")
-    node.add_argument("--api-port", type=positive_int, default=8000, help="--serve: API port")
+    node.add_argument(
+        "--api-host", default="127.0.0.1", help="--serve: API bind address (default %(default)s)"
+    )
+    node.add_argument(
+        "--api-port",
+        type=positive_int,
+        default=8000,
+        help="--serve: API port (default %(default)s)",
+    )
     node.add_argument(
         "--concurrent-runs",
         type=concurrent_runs,

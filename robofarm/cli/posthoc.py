@@ -256,7 +256,10 @@ def add_parsers(sub: Subparsers) -> None:
         help="whose population: 'last' (default: each run's last) or a number",
     )
     post.add_argument(
-        "--samples", type=positive_int, default=500, help="BO samples per robot, x0 included (500)"
+        "--samples",
+        type=positive_int,
+        default=500,
+        help="BO samples per robot, x0 included (default %(default)s)",
     )
     post.add_argument("--seed", type=seed_number, default=0, help="the job's seed (default 0)")
     post.add_argument("--name", help="a label for the job")

@@ -110,13 +110,18 @@ def add_parsers(sub: Subparsers) -> None:
     add_db(draw)
     draw.add_argument("--out", help="the still, PNG (default robot.png when there is no --video)")
     draw.add_argument("--video", help="the gait over the whole trial, H.264 MP4")
-    draw.add_argument("--fps", type=_fps, default=30.0, help="video frames per second (30)")
-    draw.add_argument("--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (640x480)")
+    draw.add_argument(
+        "--fps", type=_fps, default=30.0, help="video frames per second (default %(default)g)"
+    )
+    draw.add_argument(
+        "--size", type=_size, default=(640, 480), help="WIDTHxHEIGHT (default 640x480)"
+    )
     draw.add_argument(
         "--camera",
         choices=["track", "side", "top"],
         default="track",
-        help="track: follows the core; side, top: fixed, framing the whole walk",
+        help="track: follows the core; side, top: fixed, framing the whole walk "
+        "(default %(default)s)",
     )
     add_force(draw)
     draw.add_argument("--json", action="store_true", help="print one JSON object, no bar")

@@ -78,7 +78,12 @@ def add_parsers(sub: Subparsers) -> None:
     )
     check.add_argument("run", type=positive_int, help="run id")
     check.add_argument("--top", type=positive_int, default=10, help="how many (default 10)")
-    check.add_argument("--preset", choices=presets, default="paper", help="the reference")
+    check.add_argument(
+        "--preset",
+        choices=presets,
+        default="paper",
+        help="the reference physics (default %(default)s)",
+    )
     check.add_argument("--json", action="store_true", help="print one JSON object")
     add_db(check)
     check.set_defaults(func=cmd_recheck)
@@ -98,7 +103,8 @@ def add_parsers(sub: Subparsers) -> None:
         "--band",
         choices=["std", "ci"],
         default="std",
-        help="the figure's spread: standard deviation (the paper's, default) or 95 %% CI",
+        help="the figure's spread: standard deviation (the paper's; default %(default)s) or "
+        "95 %% CI",
     )
     report.add_argument("--out", default="report", help="directory to write (default report/)")
     report.add_argument(

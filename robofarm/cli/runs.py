@@ -252,13 +252,34 @@ def cmd_runs(args: argparse.Namespace) -> int:
 
 def add_parsers(sub: Subparsers) -> None:
     """``run``, ``resume``, ``coordinator``, ``cancel`` and ``runs``."""
-    run = sub.add_parser("run", help="create a run and drive it to its end")
-    run.add_argument("--preset", choices=["quick", "paper"], default="quick")
+    from robofarm.coordinator.run_presets import GENERATIONS_MEANING, PRESET_OVERRIDES
+
+    run = sub.add_parser(
+        "run",
+        help="create a run and drive it to its end",
+        description="Create a run and drive it to its end. Its config is a preset with keys "
+        "set over it (`robofarm config show PRESET` lists every key with its meaning); "
+        f"the key generations counts the {GENERATIONS_MEANING}.",
+    )
+    run.add_argument(
+        "--preset",
+        choices=list(PRESET_OVERRIDES),
+        default="quick",
+        help="the run preset (default %(default)s: a small run in fast physics; paper: the "
+        "paper's run; evaluate and render default to the paper physics instead)",
+    )
     run.add_argument("--config", help="JSON file of config keys (over the preset)")
     run.add_argument(
-        "--set", action="append", default=[], metavar="KEY=VALUE", help="override a config key"
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="set a config key over the preset, dotted for nesting (mutation.sigma=0.2); "
+        "repeatable",
     )
-    run.add_argument("--seed", type=seed_number)
+    run.add_argument(
+        "--seed", type=seed_number, help="the run's seed, over --set seed= (default 0)"
+    )
     run.add_argument("--name", help="a label for the run")
     run.add_argument(
         "--queue-only",
@@ -282,7 +303,13 @@ def add_parsers(sub: Subparsers) -> None:
     resume.set_defaults(func=cmd_resume)
 
     daemon = sub.add_parser(
-        "coordinator", help="drive queued and abandoned runs from the database, one by one"
+        "coordinator",
+        help="drive queued and abandoned runs from the database, several at once on a farm "
+        "(--concurrent-runs)",
+        description="Drive queued and abandoned runs (and jobs) from the database until "
+        "stopped (or, with --once, until none is left), several runs at once on a farm: "
+        "--concurrent-runs. Several coordinators may serve one database; a run's lease "
+        "decides which drives it.",
     )
     daemon.add_argument("--once", action="store_true", help="return when no run is left to claim")
     add_polling(daemon)

@@ -34,7 +34,9 @@ def add_parsers(sub: Subparsers) -> None:
         "serve", help="the REST API (uvicorn), with a coordinator driving the runs it queues"
     )
     srv.add_argument(
-        "--host", default="127.0.0.1", help="address to listen on (0.0.0.0: every interface)"
+        "--host",
+        default="127.0.0.1",
+        help="address to listen on (default %(default)s; 0.0.0.0: every interface)",
     )
     srv.add_argument("--port", type=positive_int, default=8000, help="TCP port (default 8000)")
     add_db(srv)
