@@ -94,6 +94,8 @@ def test_every_documented_command_is_one_the_cli_accepts() -> None:
         try:
             parser.parse_args(args)
         except SystemExit as error:
+            if error.code == 0:  # --version and --help answer and exit 0
+                continue
             raise AssertionError(f"{where}: `robofarm {command}` is refused") from error
 
 
