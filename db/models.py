@@ -32,8 +32,9 @@ from sqlalchemy import (
     UniqueConstraint,
     text,
 )
-from sqlalchemy.dialects.postgresql import JSONB
+from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
+from sqlalchemy.types import TypeDecorator, TypeEngine
 
 from robofarm.db.types import UTCDateTime, utcnow
 
@@ -75,7 +76,24 @@ NAMING_CONVENTION: Final = {
 }
 """Deterministic constraint names, so migrations can refer to them on both databases."""
 
-ConfigJSON = JSON().with_variant(JSONB(), "postgresql")
+
+class ConfigJSON(TypeDecorator[Any]):
+    """JSON, and JSONB on PostgreSQL (for ``config @> ...`` queries of docs/schema.md).
+
+    The variant is chosen per dialect when a connection first needs it, not written as
+    ``JSON().with_variant(JSONB(), ...)``: importing SQLAlchemy's PostgreSQL dialect, with
+    its asyncio drivers, is a sixteenth of ``robofarm runs`` on SQLite, which never uses it.
+    """
+
+    impl = JSON
+    cache_ok = True
+
+    def load_dialect_impl(self, dialect: Dialect) -> TypeEngine[Any]:
+        if dialect.name == "postgresql":
+            from sqlalchemy.dialects.postgresql import JSONB
+
+            return dialect.type_descriptor(JSONB())
+        return dialect.type_descriptor(JSON())
 
 
 def _in(values: tuple[str, ...]) -> str:

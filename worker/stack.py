@@ -34,7 +34,6 @@ import subprocess
 import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any
 
@@ -182,6 +181,8 @@ def _revision() -> str | None:
 
 
 def _version(name: str) -> str:
+    from importlib import metadata  # only here: its import is a fifth of `robofarm runs`
+
     try:
         return metadata.version(name)
     except metadata.PackageNotFoundError:
