@@ -9,27 +9,33 @@ only assembles them and maps the errors every command may meet to exit codes.
 from __future__ import annotations
 
 import argparse
+import importlib
 import signal
 import sys
 from collections.abc import Sequence
 
-from robofarm.cli import (
-    bench,
-    budget,
-    config,
-    evaluate,
-    export,
-    genome,
-    node,
-    posthoc,
-    render,
-    report,
-    runs,
-    serve,
-    study,
-    view,
-)
 from robofarm.cli.common import USAGE_ERROR, Parser, add_commands, stopped_text
+
+GROUPS: dict[str, tuple[str, ...]] = {
+    "genome": ("genome", "mjcf"),
+    "evaluate": ("evaluate",),
+    "render": ("render",),
+    "export": ("export",),
+    "view": ("view",),
+    "runs": ("run", "resume", "coordinator", "cancel", "runs"),
+    "config": ("config",),
+    "serve": ("serve",),
+    "report": ("recheck", "report"),
+    "study": ("study",),
+    "posthoc": ("posthoc", "job"),
+    "budget": ("budget-study", "budget-report"),
+    "node": ("node",),
+    "bench": ("bench",),
+}
+"""Each command group's module under ``robofarm.cli`` and the commands its ``add_parsers``
+registers, in the order ``robofarm --help`` lists them. A command given on the command line
+loads its own group only: ``robofarm runs`` answers without importing the other thirteen
+(tests/cli/test_cli_usage.py keeps this table equal to what the modules register)."""
 
 DESCRIPTION = (
     "Co-evolve modular robots in MuJoCo: make and evaluate genomes, run and watch "
@@ -79,8 +85,9 @@ class _Version(argparse.Action):
         parser.exit()
 
 
-def build_parser() -> Parser:
-    """The whole command line: every group's subcommands under one parser."""
+def build_parser(command: str | None = None) -> Parser:
+    """The command line: every group's subcommands under one parser, or, for ``command``
+    (a word of ``GROUPS``), only its group's, which parse that command the same way."""
     parser = Parser(prog="robofarm", description=DESCRIPTION)
     parser.add_argument(
         "--version",
@@ -89,26 +96,17 @@ def build_parser() -> Parser:
         help="print robofarm's version and the MuJoCo version it is locked to, and exit",
     )
     sub = add_commands(parser)
-    genome.add_parsers(sub)
-    evaluate.add_parsers(sub)
-    render.add_parsers(sub)
-    export.add_parsers(sub)
-    view.add_parsers(sub)
-    runs.add_parsers(sub)
-    config.add_parsers(sub)
-    serve.add_parsers(sub)
-    report.add_parsers(sub)
-    study.add_parsers(sub)
-    posthoc.add_parsers(sub)
-    budget.add_parsers(sub)
-    node.add_parsers(sub)
-    bench.add_parsers(sub)
+    for module, commands in GROUPS.items():
+        if command is None or command in commands:
+            importlib.import_module(f"robofarm.cli.{module}").add_parsers(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    words = list(sys.argv[1:] if argv is None else argv)
+    known = {command for commands in GROUPS.values() for command in commands}
+    parser = build_parser(words[0] if words and words[0] in known else None)
+    args = parser.parse_args(words)
     from sqlalchemy.exc import DatabaseError, OperationalError
 
     from robofarm.coordinator.errors import FarmError, LeaseError, RunCancelled

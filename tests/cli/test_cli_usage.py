@@ -3,6 +3,9 @@ its usage with the choices, never argparse's internal names; the versions."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from importlib import metadata
 from pathlib import Path
 
@@ -61,3 +64,38 @@ def test_version_names_robofarm_and_the_locked_mujoco(
     )
     assert out.startswith(f"robofarm {metadata.version('robofarm')}, ")
     assert f"MuJoCo {locked} (locked)" in out
+
+
+def test_the_groups_table_is_what_each_module_registers() -> None:
+    """``robofarm COMMAND`` builds only COMMAND's group from ``GROUPS``: a command missing
+    from the table, or listed under the wrong module, would parse differently alone."""
+    import argparse
+
+    from robofarm.cli.app import GROUPS, build_parser
+
+    def commands(parser: argparse.ArgumentParser) -> list[str]:
+        sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        return list(sub.choices)
+
+    whole = commands(build_parser())
+    assert whole == [c for group in GROUPS.values() for c in group]  # --help's order
+    for group in GROUPS.values():
+        for command in group:
+            assert commands(build_parser(command)) == list(group)
+
+
+def test_a_command_loads_only_its_own_group() -> None:
+    code = (
+        "import sys\n"
+        "from robofarm.cli import main\n"
+        "try:\n"
+        "    main(['runs', '--help'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "import json\n"
+        "print(json.dumps(sorted(m for m in sys.modules if m.startswith('robofarm.cli.'))))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    loaded = json.loads(out.stdout.strip().splitlines()[-1])
+    assert "robofarm.cli.runs" in loaded
+    assert not {"robofarm.cli.bench", "robofarm.cli.study", "robofarm.cli.render"} & set(loaded)
