@@ -3,6 +3,7 @@ has its frames and decodes, and a machine without GL or without the extra is one
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -110,7 +111,9 @@ def test_without_the_extra_rendering_says_how_to_get_it(
 ) -> None:
     monkeypatch.setitem(sys.modules, "imageio.v2", None)
     sim = simulator_for(robot.develop(TINY), FAST.with_duration(1.0))
-    with pytest.raises(RenderError, match=r"robofarm\[render\]"):
+    with pytest.raises(
+        RenderError, match=re.escape("pip install -c requirements.lock -e '.[render]'")
+    ):
         render_still(sim, out=tmp_path / "x.png", view=SMALL)
 
 
