@@ -1,4 +1,4 @@
-"""The learning-budget study (issue 13, point 3): Bayesian optimisation until no further
+"""The learning-budget study (the paper's budget figure): Bayesian optimisation until no further
 improvement, on random robots and on an evolutionary run's robots, to see how many
 samples learning needs.
 

@@ -1,4 +1,4 @@
-"""Post-hoc learning (issue 13, the paper's Table 1): every robot of one generation's
+"""Post-hoc learning (the paper's Table 1): every robot of one generation's
 population gets more Bayesian optimisation, starting from its own learned parameters.
 
 This module plans the job from the database and writes it: rows only, no Ray, no MuJoCo,

@@ -22,7 +22,7 @@ def test_readme_opens_with_the_main_job_then_the_tests() -> None:
 
 
 def test_the_test_command_sets_up_what_the_tests_need_then_checks_everything() -> None:
-    """On a fresh machine the README's test command alone must suffice (issue 14)."""
+    """On a fresh machine the README's test command alone must suffice."""
     script = ROOT / "tests" / "run"
     assert os.access(script, os.X_OK)
     subprocess.run(["bash", "-n", str(script)], check=True)  # it parses

@@ -1,12 +1,10 @@
 """``robofarm budget-study``: learning until no further improvement on random and evolved
-robots, to choose the learning budget (issue 13, point 3).
+robots, to choose the learning budget (the paper's budget figure).
 
-Kept out of ``robofarm.cli`` (which only registers the parser). The study is a job of kind
-``budget`` (``robofarm.experiments.budget``): its cost is printed and checked by ``posthoc_cli``'s
-own
-code before anything is written, it is driven, resumed and cancelled as any job
-(``robofarm job``), and ``robofarm report`` (or ``robofarm budget-report`` for one study,
-without runs) draws its figure.
+The study is a job of kind ``budget`` (``experiments.budget``): its cost is printed and
+checked by ``cli.posthoc``'s own code before anything is written, it is driven, resumed and
+cancelled as any job (``robofarm job``), and ``robofarm report`` (or ``robofarm budget-
+report`` for one study, without runs) draws its figure.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
-"""``robofarm posthoc``: more learning for a generation's population (the paper's Table 1),
-and ``robofarm job``: list, show, resume and cancel jobs.
+"""``robofarm posthoc``: more learning for a generation's population (the paper's Table 1), and
+``robofarm job``: list, show, resume and cancel jobs.
 
-Kept out of ``robofarm.cli`` (which only registers the parser), as ``study_cli``. Making the
-job writes rows only, and what it will cost is printed first: a job above
-``posthoc.YES_ABOVE_CPU_HOURS`` is refused without ``--yes`` (exit 2), before anything is
-written. Ray and the learner are loaded only to drive.
+Making the job writes rows only (``experiments.posthoc``), and what it will cost is printed
+first: a job above ``posthoc.YES_ABOVE_CPU_HOURS`` is refused without ``--yes`` (exit 2),
+before anything is written. Ray and the learner are loaded only to drive.
 """
 
 from __future__ import annotations

@@ -1,8 +1,7 @@
 """``robofarm study``: create a study (a TOML design or a preset), show its progress, cancel
 or resume all its runs.
 
-Kept out of ``robofarm.cli`` (which only registers the parser) so that the study commands
-stay one small module. ``create`` writes rows only: no Ray and no MuJoCo are loaded, so the
+``create`` writes rows only (``experiments.studies``): no Ray and no MuJoCo are loaded, so the
 paper's 48 runs are queued in well under a second; a coordinator drives them.
 """
 
