@@ -61,7 +61,12 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def _rows(sessions: SessionFactory, state: str | None) -> tuple[list[RunRow], dict[int, float]]:
+def _rows(
+    sessions: SessionFactory, state: str | None
+) -> tuple[list[RunRow], dict[int, float], datetime]:
+    """The runs in ``state`` (every run for None), their best so far, and the moment their
+    states were judged at, which the caller shows them at too: a lease that lapses between
+    the two must not put a run filtered as running on the page as stopped."""
     from robofarm import db
 
     now = datetime.now(UTC)
@@ -69,7 +74,7 @@ def _rows(sessions: SessionFactory, state: str | None) -> tuple[list[RunRow], di
         rows = db.list_runs(session)
         rows = [r for r in rows if state is None or state_of(r, now) == state]
         best = db.best_so_far_of_runs(session, [r.id for r in rows])
-    return rows, best
+    return rows, best, now
 
 
 def runs_table(sessions: SessionFactory, *, db_option: str = "", state: str | None = None) -> str:
@@ -78,12 +83,11 @@ def runs_table(sessions: SessionFactory, *, db_option: str = "", state: str | No
     the fingerprint of the stack the run is simulated with; a run that makes no progress
     now has the reason on the line under it. ``db_option`` (`` --db URL``) goes into the
     hint of an empty database, so that the run it suggests lands in this one."""
-    rows, best = _rows(sessions, state)
+    rows, best, now = _rows(sessions, state)
     if not rows:
         if state is not None:
             return f"no {state} runs"
         return f"no runs yet: start one with `robofarm run --preset quick{db_option}`"
-    now = datetime.now(UTC)
     cells = [
         {
             "id": str(r.id),
@@ -125,8 +129,7 @@ def runs_json(sessions: SessionFactory, *, state: str | None = None) -> list[dic
     software that simulates each: ``stack`` as recorded (null for runs recorded before
     stacks were), its ``fingerprint`` (``unknown`` then) and ``waiting``, why the run makes
     no progress now (null when nothing holds it up)."""
-    rows, best = _rows(sessions, state)
-    now = datetime.now(UTC)
+    rows, best, now = _rows(sessions, state)
     return [
         {
             "id": r.id,
