@@ -153,3 +153,44 @@ class CrashingDispatcher:
 
     def close(self) -> None:
         return None
+
+
+def done_by_node(url: str, run_id: int) -> dict[str | None, int]:
+    """Robots with a result, by the hostname of the node that evaluated them (the farm and
+    container tests' check that work reached the node they meant)."""
+    from sqlalchemy import func, select
+
+    from robofarm import db
+    from robofarm.db.models import Robot
+
+    engine = db.make_engine(url)
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                select(Robot.node, func.count())
+                .where(Robot.run_id == run_id, Robot.status != "pending")
+                .group_by(Robot.node)
+            ).all()
+    finally:
+        engine.dispose()
+    return {node: int(count) for node, count in rows}
+
+
+def samples_per_robot(url: str, run_id: int) -> dict[int, int]:
+    """Stored learning samples per robot of the run (a robot evaluated twice has twice)."""
+    from sqlalchemy import func, select
+
+    from robofarm import db
+    from robofarm.db.models import Sample
+
+    engine = db.make_engine(url)
+    try:
+        with engine.connect() as conn:
+            rows = conn.execute(
+                select(Sample.robot_id, func.count())
+                .where(Sample.run_id == run_id)
+                .group_by(Sample.robot_id)
+            ).all()
+    finally:
+        engine.dispose()
+    return {int(robot): int(count) for robot, count in rows}

@@ -15,11 +15,8 @@ import time
 from typing import Any
 
 import pytest
-from sqlalchemy import func, select
 
-from robofarm import db
-from robofarm.db.models import Robot, Sample
-from tests.conftest import dump_run_at
+from tests.conftest import done_by_node, dump_run_at, samples_per_robot
 from tests.farm.netns import PYTHON, Host, RayCluster, json_tail
 
 pytestmark = [pytest.mark.ray, pytest.mark.slow]
@@ -44,35 +41,6 @@ def _robofarm(cluster: RayCluster, *args: str, timeout: float = 60) -> str:
     out = cluster.run([PYTHON, "-m", "robofarm", *args], timeout=timeout)
     assert out.returncode == 0, out.stderr[-3000:]
     return out.stdout
-
-
-def _done_by_node(url: str, run_id: int) -> dict[str | None, int]:
-    """Robots with a result, by the hostname of the node that evaluated them."""
-    engine = db.make_engine(url)
-    try:
-        with engine.connect() as conn:
-            rows = conn.execute(
-                select(Robot.node, func.count())
-                .where(Robot.run_id == run_id, Robot.status != "pending")
-                .group_by(Robot.node)
-            ).all()
-    finally:
-        engine.dispose()
-    return {node: int(count) for node, count in rows}
-
-
-def _samples_per_robot(url: str, run_id: int) -> dict[int, int]:
-    engine = db.make_engine(url)
-    try:
-        with engine.connect() as conn:
-            rows = conn.execute(
-                select(Sample.robot_id, func.count())
-                .where(Sample.run_id == run_id)
-                .group_by(Sample.robot_id)
-            ).all()
-    finally:
-        engine.dispose()
-    return {int(robot): int(count) for robot, count in rows}
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +72,7 @@ class _Run:
         self.proc = cluster.popen(argv, log=self.log)
 
     def done_by_node(self) -> dict[str | None, int]:
-        return _done_by_node(self.url, self.run_id)
+        return done_by_node(self.url, self.run_id)
 
     def wait_until(self, what: str, predicate: Any, timeout: float = 90) -> dict[str | None, int]:
         deadline = time.monotonic() + timeout
@@ -149,7 +117,7 @@ def _assert_each_robot_once(run: _Run, dump: dict[str, Any]) -> None:
     assert all(r["status"] == "done" for r in dump["robots"]), "a robot failed or is missing"
     # One result per robot: one set of samples, one row per evaluation charged (a body without
     # joints to learn included: docs/schema.md).
-    samples = _samples_per_robot(run.url, run.run_id)
+    samples = samples_per_robot(run.url, run.run_id)
     charged = {r["robot_id"]: r["evaluations"] for r in dump["robots"]}
     assert samples == charged
     assert set(charged.values()) == {CONFIG["learning_budget"]}

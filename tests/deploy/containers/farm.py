@@ -20,10 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import func, select
-
-from robofarm import db
-from robofarm.db.models import Robot, Sample
+from tests.conftest import samples_per_robot
 
 ROOT = Path(__file__).resolve().parents[3]
 SEED = 23
@@ -262,35 +259,6 @@ def hostname(container: str) -> str:
 def evaluating(container: str) -> bool:
     """Whether a Ray worker in ``container`` is running a robot's task right now."""
     return "ray::run_task" in docker("top", container, check=False)
-
-
-def done_by_node(url: str, run_id: int) -> dict[str | None, int]:
-    """Robots with a result, by the hostname of the node that evaluated them."""
-    engine = db.make_engine(url)
-    try:
-        with engine.connect() as conn:
-            rows = conn.execute(
-                select(Robot.node, func.count())
-                .where(Robot.run_id == run_id, Robot.status != "pending")
-                .group_by(Robot.node)
-            ).all()
-    finally:
-        engine.dispose()
-    return {node: int(count) for node, count in rows}
-
-
-def samples_per_robot(url: str, run_id: int) -> dict[int, int]:
-    engine = db.make_engine(url)
-    try:
-        with engine.connect() as conn:
-            rows = conn.execute(
-                select(Sample.robot_id, func.count())
-                .where(Sample.run_id == run_id)
-                .group_by(Sample.robot_id)
-            ).all()
-    finally:
-        engine.dispose()
-    return {int(robot): int(count) for robot, count in rows}
 
 
 def assert_each_robot_once(url: str, run_id: int, dump: dict[str, Any]) -> None:

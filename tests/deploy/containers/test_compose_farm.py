@@ -20,7 +20,7 @@ import httpx
 import pytest
 from PIL import Image
 
-from tests.conftest import dump_run_at
+from tests.conftest import done_by_node, dump_run_at
 from tests.deploy.containers.farm import (
     CONFIG,
     COPY,
@@ -40,7 +40,6 @@ from tests.deploy.containers.farm import (
     Images,
     assert_each_robot_once,
     docker,
-    done_by_node,
     evaluating,
     fill,
     hostname,

@@ -26,14 +26,13 @@ from typing import Any
 import pytest
 
 from robofarm.worker.stack import current, resource_name
-from tests.conftest import dump_run_at
+from tests.conftest import done_by_node, dump_run_at
 from tests.deploy.containers.farm import (
     SEED,
     SETS,
     Images,
     assert_each_robot_once,
     docker,
-    done_by_node,
     free_port,
 )
 from tests.farm.netns import json_tail
