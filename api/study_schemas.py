@@ -40,7 +40,7 @@ class StudyCreate(BaseModel):
         },
     )
 
-    preset: Literal["paper-study"] | None = None
+    preset: Literal["paper-study", "paper-reduced"] | None = None
     design: dict[str, JsonValue] | None = Field(None, description="the design, as its TOML")
     confirm: bool = Field(
         False,

@@ -240,7 +240,7 @@ def add_parsers(sub: Subparsers) -> None:
     create.add_argument(
         "file", nargs="?", help="the design, a TOML file (see docs/guide.md, Studies)"
     )
-    create.add_argument("--preset", help="a shipped design instead: paper-study")
+    create.add_argument("--preset", help="a shipped design instead: paper-study or paper-reduced")
     create.add_argument(
         "--yes",
         action="store_true",

@@ -77,7 +77,25 @@ def test_paper_study_preset_is_the_papers_2x2_with_12_seeds() -> None:
         ("generational", 1),
     }
     assert all(r.config.max_evaluations == 1_000_000 for r in runs)
-    assert set(STUDY_PRESETS) == {"paper-study"}
+    assert set(STUDY_PRESETS) == {"paper-study", "paper-reduced"}
+
+
+def test_reduced_preset_keeps_the_papers_budget_rule_equal_evaluations() -> None:
+    runs = study_preset("paper-reduced").runs()
+    assert len(runs) == 32
+    last = {
+        (r.config.survivor_selection, r.config.learning_budget): r.config.last_generation
+        for r in runs
+    }
+    # equal function evaluations: 30 times the generations without learning
+    assert last == {
+        ("elitist", 30): 8,
+        ("generational", 30): 8,
+        ("elitist", 1): 240,
+        ("generational", 1): 240,
+    }
+    spent = {r.config.evaluations_after(r.config.last_generation) for r in runs}
+    assert max(spent) - min(spent) == 8 * 30 - 8  # only the initial populations differ
 
 
 @pytest.mark.parametrize(
