@@ -22,8 +22,11 @@ each suggestion here does what that code does, in this order:
 Why not skopt's ``Optimizer``
 -----------------------------
 scikit-optimize is the project's BO library, and what this module takes from it is its
-Gaussian process: ``skopt.learning.GaussianProcessRegressor`` with skopt's ``Matern``,
-whose ``fit`` is scikit-learn's marginal-likelihood fit, exactly the one bayes_opt runs.
+Gaussian process: skopt's ``Matern`` in the scikit-learn regressor that
+``skopt.learning.GaussianProcessRegressor`` extends, whose ``fit`` is the
+marginal-likelihood fit bayes_opt runs.  skopt's subclass adds only the inverse of the
+kernel matrix for its own ``predict`` (two n x n x n products per fit, 20 ms at 500
+samples), which nothing here reads, so the fit is scikit-learn's own.
 skopt's ``Optimizer`` itself cannot be configured as the paper: its ``"lbfgs"``
 acquisition optimiser starts L-BFGS from the best sampled points (not from 10 random
 ones), works in its own transformed space, and has no place for step 3; it also draws
@@ -89,7 +92,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from functools import cache
+from functools import cache, cached_property
 from typing import Protocol
 
 import numpy as np
@@ -99,7 +102,7 @@ from scipy.linalg.blas import dtrsv
 from scipy.optimize import minimize
 from scipy.spatial.distance import cdist
 from sklearn.exceptions import ConvergenceWarning
-from skopt.learning import GaussianProcessRegressor
+from sklearn.gaussian_process import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
 from threadpoolctl import ThreadpoolController
 
@@ -124,6 +127,8 @@ Objective = Callable[[np.ndarray], float]
 SUPPORTED_NU = (0.5, 1.5, 2.5, math.inf)
 # Diagonal jitters tried in turn when the kernel matrix is not positive definite.
 JITTER_LADDER = (1e-10, 1e-8, 1e-6, 1e-4)
+# Points of a random batch whose exact acquisition is computed first (``best_ucb``).
+_FIRST_EXACT = 64
 
 
 def _require_int(name: str, value: object, minimum: int) -> int:
@@ -245,27 +250,45 @@ def _matern(r: FloatArray, nu: float) -> FloatArray:
         s = math.sqrt(3.0) * r
         return (1.0 + s) * np.exp(-s)
     if nu == 2.5:
+        # (1 + s + s * s / 3) * exp(-s), evaluated in that order, with two temporaries
+        # instead of six: for 10,000 x 500 distances the allocations cost more than the
+        # arithmetic.
         s = math.sqrt(5.0) * r
-        return (1.0 + s + s * s / 3.0) * np.exp(-s)
+        value = 1.0 + s
+        square = np.multiply(s, s)
+        square /= 3.0
+        value += square
+        np.negative(s, out=s)
+        np.exp(s, out=s)
+        value *= s
+        return value
     return np.exp(-0.5 * r * r)
 
 
-def _matern_slope(r: FloatArray, nu: float) -> FloatArray:
-    """``(dk/dr) / r``: times ``(x - x_i) / l**2`` it is the kernel's gradient in ``x``.
+def _matern_and_slope(r: FloatArray, nu: float) -> tuple[FloatArray, FloatArray]:
+    """``_matern`` and the slope ``(dk/dr) / r``, sharing their one exponential.
 
-    Finite at ``r = 0`` for nu >= 3/2; for nu = 1/2 the kernel has no gradient there and 0
-    is returned.
+    The slope times ``(x - x_i) / l**2`` is the kernel's gradient in ``x``; it is finite
+    at ``r = 0`` for nu >= 3/2, and for nu = 1/2 (no gradient there) 0 is returned.  The
+    L-BFGS-B runs on the acquisition call this some 800 times per suggestion at 500
+    samples, hence one exponential instead of two.
     """
     if nu == 0.5:
+        e = np.exp(-r)
         with np.errstate(divide="ignore", invalid="ignore"):
-            slope = np.where(r > 0.0, -np.exp(-r) / r, 0.0)
-        return np.asarray(slope, dtype=np.float64)
+            slope = np.where(r > 0.0, -e / r, 0.0)
+        return e, np.asarray(slope, dtype=np.float64)
     if nu == 1.5:
-        return -3.0 * np.exp(-math.sqrt(3.0) * r)
+        s = math.sqrt(3.0) * r
+        e = np.exp(-s)
+        return (1.0 + s) * e, -3.0 * e
     if nu == 2.5:
         s = math.sqrt(5.0) * r
-        return -(5.0 / 3.0) * (1.0 + s) * np.exp(-s)
-    return -np.exp(-0.5 * r * r)
+        e = np.exp(-s)
+        linear = 1.0 + s
+        return (linear + s * s / 3.0) * e, -(5.0 / 3.0) * linear * e
+    e = np.exp(-0.5 * r * r)
+    return e, -e
 
 
 @dataclass(frozen=True)
@@ -287,12 +310,67 @@ class Posterior:
 
     def mean_std(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Posterior mean and standard deviation at each row of ``points``."""
+        cross = self._cross(points)
+        return self.y_mean + self.y_std * (cross @ self.weights), self._std(cross)
+
+    def _cross(self, points: FloatArray) -> FloatArray:
         scale = self.length_scale
-        cross = _matern(cdist(points / scale, self.train / scale), self.nu)
-        mean = cross @ self.weights
+        return _matern(cdist(points / scale, self.train / scale), self.nu)
+
+    def _std(self, cross: FloatArray) -> FloatArray:
         solved = solve_triangular(self.chol, cross.T, lower=True, check_finite=False)
         variance = np.maximum(1.0 - np.einsum("ij,ij->j", solved, solved), 0.0)
-        return self.y_mean + self.y_std * mean, self.y_std * np.sqrt(variance)
+        std: FloatArray = self.y_std * np.sqrt(variance)
+        return std
+
+    @cached_property
+    def _diagonal(self) -> FloatArray:
+        """The kernel matrix's diagonal (1 plus the fit's jitter), from its factor."""
+        diagonal: FloatArray = np.einsum("ij,ij->i", self.chol, self.chol)
+        return diagonal
+
+    @cached_property
+    def _largest_eigenvalue_bound(self) -> float:
+        """Gershgorin's bound on the kernel matrix's largest eigenvalue: its largest row
+        sum (every entry is positive), ``L (L^T 1)`` from the factor."""
+        row_sums = self.chol @ (self.chol.T @ np.ones(self.chol.shape[0]))
+        return float(np.max(row_sums))
+
+    def best_ucb(self, points: FloatArray, kappa: float) -> tuple[int, float]:
+        """Where among ``points`` mean + kappa std is highest (the first of equal ones), and
+        that value: what ``argmax`` of ``mean_std``'s values gives, at a fraction of its
+        cost.
+
+        The standard deviation is the costly part (a triangular solve of every point
+        against all n samples: 10,000 x 500 x 500 / 2 products at 500 samples).  It is
+        bounded from above cheaply: conditioning on fewer samples can only leave more
+        variance, so the variance given only the nearest sample, 1 - k_j^2 / K_jj, is an
+        upper bound, and so is 1 - |k|^2 / lambda_max(K), since k^T K^-1 k >=
+        |k|^2 / lambda_max.  Points far from every sample, most of a random batch in 20
+        dimensions, have both bounds within rounding of their exact value.  The exact
+        value (``mean_std``'s arithmetic, same mean, same solve) is computed for the
+        points of highest bound until no point left has a bound within ``slack`` of the
+        best exact value; the points skipped cannot be the maximum.
+        """
+        cross = self._cross(points)
+        mean = self.y_mean + self.y_std * (cross @ self.weights)
+        nearest = np.max(cross * cross / self._diagonal, axis=1)
+        spread = np.einsum("ij,ij->i", cross, cross) / self._largest_eigenvalue_bound
+        variance_bound = np.clip(1.0 - np.maximum(nearest, spread), 0.0, 1.0)
+        upper = mean + kappa * (self.y_std * np.sqrt(variance_bound))
+        # rounding of the exact path is far below this; a larger slack only costs time
+        slack = 1e-9 * self.y_std * (1.0 + kappa)
+        order = np.argsort(-upper, kind="stable")
+        done = np.zeros(len(points), dtype=bool)
+        values = np.full(len(points), -np.inf)
+        chunk = order[:_FIRST_EXACT]
+        while chunk.size:
+            values[chunk] = mean[chunk] + kappa * self._std(cross[chunk])
+            done[chunk] = True
+            best_value = float(np.max(values))
+            chunk = np.flatnonzero(~done & (upper >= best_value - slack))
+        best_index = int(np.argmax(values))
+        return best_index, float(values[best_index])
 
     def mean_std_gradients(self, point: FloatArray) -> tuple[float, float, FloatArray, FloatArray]:
         """Mean, standard deviation and their gradients at one point.
@@ -304,8 +382,8 @@ class Posterior:
         inverse_scale = 1.0 / self.length_scale
         offset = (point[None, :] - self.train) * inverse_scale
         r = np.sqrt(np.einsum("ij,ij->i", offset, offset))
-        cross = _matern(r, self.nu)
-        jacobian = (_matern_slope(r, self.nu) * inverse_scale)[:, None] * offset
+        cross, slope = _matern_and_slope(r, self.nu)
+        jacobian = (slope * inverse_scale)[:, None] * offset
         solved = np.asarray(dtrsv(self.chol, cross, lower=1), dtype=np.float64)
         k_inv_cross = np.asarray(dtrsv(self.chol, solved, lower=1, trans=1), dtype=np.float64)
         variance = 1.0 - float(solved @ solved)
@@ -326,6 +404,40 @@ def _standardisation(targets: FloatArray) -> tuple[float, float]:
     if spread < 10.0 * np.finfo(np.float64).eps:
         spread = 1.0
     return float(np.mean(targets)), spread
+
+
+class _RememberingLbfgs:
+    """scikit-learn's own hyperparameter optimiser, remembering the likelihood's values.
+
+    The regressor runs L-BFGS-B (``scipy.optimize.minimize``, as its ``"fmin_l_bfgs_b"``
+    does) from the initial length scale and from each restart, and every run evaluates
+    the negative log marginal likelihood and its gradient at the points it visits: one
+    Cholesky factor and one n x n inverse each, half of a suggestion's time at 500
+    samples.  The paper's bounds are 5 % wide and the optimum mostly lies on one of them,
+    so most runs end by evaluating that same bound; the values are deterministic, so each
+    one is computed once per fit and handed out again (copied) when a later run asks for
+    the same length scale.  The runs take exactly the steps they take without it.
+    """
+
+    def __init__(self) -> None:
+        self._seen: dict[bytes, tuple[float, FloatArray]] = {}
+
+    def __call__(
+        self,
+        objective: Callable[[FloatArray], tuple[float, FloatArray]],
+        initial_theta: FloatArray,
+        bounds: FloatArray,
+    ) -> tuple[FloatArray, float]:
+        def remembered(theta: FloatArray) -> tuple[float, FloatArray]:
+            key = np.asarray(theta, dtype=np.float64).tobytes()
+            if key not in self._seen:
+                value, gradient = objective(theta)
+                self._seen[key] = (value, np.array(gradient, dtype=np.float64))
+            value, gradient = self._seen[key]
+            return value, gradient.copy()
+
+        outcome = minimize(remembered, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds)
+        return np.asarray(outcome.x, dtype=np.float64), float(outcome.fun)
 
 
 def fit_posterior(
@@ -352,9 +464,9 @@ def fit_posterior(
                 nu=settings.nu,
             ),
             alpha=jitter,
+            optimizer=_RememberingLbfgs(),
             normalize_y=True,
             n_restarts_optimizer=settings.n_restarts,
-            noise=None,
             random_state=random_state,
         )
         try:
@@ -389,6 +501,10 @@ class Acquisition(Protocol):
 
     def values(self, points: FloatArray) -> FloatArray: ...
 
+    def best(self, points: FloatArray) -> tuple[int, float]:
+        """The first index of the highest value among ``points``, and that value."""
+        ...
+
     def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]: ...
 
 
@@ -402,6 +518,9 @@ class UpperConfidenceBound:
     def values(self, points: FloatArray) -> FloatArray:
         mean, std = self.posterior.mean_std(points)
         return mean + self.kappa * std
+
+    def best(self, points: FloatArray) -> tuple[int, float]:
+        return self.posterior.best_ucb(points, self.kappa)
 
     def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]:
         mean, std, mean_grad, std_grad = self.posterior.mean_std_gradients(point)
@@ -422,10 +541,8 @@ def maximise_acquisition(
     ``acq_max`` explores); a start only counts when L-BFGS-B reports success.
     """
     candidates = rng.random((n_warmup, dims))
-    values = acquisition.values(candidates)
-    best_index = int(np.argmax(values))
+    best_index, best_value = acquisition.best(candidates)
     best = candidates[best_index]
-    best_value = float(values[best_index])
     starts = rng.random((n_starts, dims))
 
     def negated(x: FloatArray) -> tuple[float, FloatArray]:
@@ -461,10 +578,9 @@ def refine_around(
     if n_steps == 0:
         return incumbent
     steps = np.clip(centre[None, :] + rng.normal(0.0, sigma, (n_steps, centre.size)), 0.0, 1.0)
-    values = acquisition.values(steps)
-    best_index = int(np.argmax(values))
+    best_index, best_value = acquisition.best(steps)
     incumbent_value = float(acquisition.values(incumbent[None, :])[0])
-    if float(values[best_index]) > incumbent_value:
+    if best_value > incumbent_value:
         return np.asarray(steps[best_index], dtype=np.float64)
     return incumbent
 

@@ -109,6 +109,11 @@ class Quadratic:
     def values(self, points: FloatArray) -> FloatArray:
         return np.asarray(-np.sum((points - self.peak) ** 2, axis=1), dtype=np.float64)
 
+    def best(self, points: FloatArray) -> tuple[int, float]:
+        values = self.values(points)
+        index = int(np.argmax(values))
+        return index, float(values[index])
+
     def value_and_gradient(self, point: FloatArray) -> tuple[float, FloatArray]:
         offset = point - self.peak
         return -float(offset @ offset), -2.0 * offset
