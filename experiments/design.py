@@ -264,12 +264,12 @@ STUDY_PRESETS: Final[dict[str, dict[str, Any]]] = {
         "preset": "paper",
         "seeds": list(range(1, 9)),
         "base": {
-            "population_size": 8,
-            "offspring_size": 8,
+            "population_size": 6,
+            "offspring_size": 6,
             "tournament_size": 2,
-            "max_evaluations": 1920,
+            "max_evaluations": 1080,
             "physics": "fast",
-            "duration": 6.0,
+            "duration": 5.0,
         },
         "factors": {
             "survivor_selection": ["elitist", "generational"],
@@ -279,10 +279,10 @@ STUDY_PRESETS: Final[dict[str, dict[str, Any]]] = {
 }
 """The shipped designs. ``paper-study`` is the paper's 2 x 2, 12 seeds each: 48 runs of
 1,000,000 evaluations (about 35,000 CPU-hours under ``paper``). ``paper-reduced`` is the
-same 2 x 2 under the same budget rule (equal function evaluations: 8 generations after the
-initial one with learning, 240 without), scaled to run here in a few CPU-hours
-(docs/reproduction.md gives the factors and why): population and offspring 8 for 200
-(tournament 2 for 20), 1,920 evaluations for 1,000,000, 6-s trials for 30 under ``fast``
+same 2 x 2 under the same budget rule (equal function evaluations: 6 generations after the
+initial one with learning, 180 without), scaled to run here in a few CPU-hours
+(docs/reproduction.md gives the factors and why): population and offspring 6 for 200
+(tournament 2 for 20), 1,080 evaluations for 1,000,000, 5-s trials for 30 under ``fast``
 physics, and 8 seeds, the fewest at which one run out of order between two conditions
 still leaves an exact two-sided Mann-Whitney p below the paper's 0.001."""
 

@@ -89,13 +89,13 @@ def test_reduced_preset_keeps_the_papers_budget_rule_equal_evaluations() -> None
     }
     # equal function evaluations: 30 times the generations without learning
     assert last == {
-        ("elitist", 30): 8,
-        ("generational", 30): 8,
-        ("elitist", 1): 240,
-        ("generational", 1): 240,
+        ("elitist", 30): 6,
+        ("generational", 30): 6,
+        ("elitist", 1): 180,
+        ("generational", 1): 180,
     }
     spent = {r.config.evaluations_after(r.config.last_generation) for r in runs}
-    assert max(spent) - min(spent) == 8 * 30 - 8  # only the initial populations differ
+    assert max(spent) - min(spent) == 6 * 30 - 6  # only the initial populations differ
 
 
 @pytest.mark.parametrize(
