@@ -37,7 +37,7 @@ def write_budget_report(
 ) -> WrittenBudget:
     """Write ``budget.md`` and ``budget.pdf``/``.png``/``.svg`` for study ``job_id`` (None:
     the latest finished) into ``out``. Raises ValueError naming ``job`` or ``--out``."""
-    from robofarm.analysis.report import _check_out, _write
+    from robofarm.analysis.report import _check_out, write_whole
 
     target = Path(out)
     _check_out(target, force=force)
@@ -53,6 +53,6 @@ def write_budget_report(
     written = []
     for name in (BUDGET_SUMMARY, *BUDGET_FILES):
         path = target / name
-        _write(path, files[name])
+        write_whole(path, files[name])
         written.append(path)
     return WrittenBudget(out=target, job_id=study.job_id, files=tuple(written))

@@ -129,7 +129,7 @@ def _check_out(out: Path, *, force: bool) -> None:
         )
 
 
-def _write(path: Path, text: str | bytes) -> None:
+def write_whole(path: Path, text: str | bytes) -> None:
     """Whole file or nothing: a killed report never leaves a truncated figure behind."""
     temporary = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -167,9 +167,9 @@ def write_report(
         dataset,
         by=by,
         band=band,
-        posthoc=_posthoc(url, [run.id for run in dataset.runs]),
-        budget=_budget(url),
-        stacks=_stacks(url, [run.id for run in dataset.runs]),
+        posthoc=read_posthoc(url, [run.id for run in dataset.runs]),
+        budget=read_budget(url),
+        stacks=read_stacks(url, [run.id for run in dataset.runs]),
     )
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
@@ -180,7 +180,7 @@ def write_report(
     written = []
     for name, text in files.items():
         path = target / name
-        _write(path, text)
+        write_whole(path, text)
         written.append(path)
     from robofarm.analysis.robots import ROBOTS_FILE
 
@@ -191,7 +191,7 @@ def write_report(
             (target / name).unlink(missing_ok=True)
     robots_path = target / ROBOTS_FILE
     if figure is not None:
-        _write(robots_path, figure)
+        write_whole(robots_path, figure)
     else:
         robots_path.unlink(missing_ok=True)  # ours, from an earlier report: now stale
     return WrittenReport(
@@ -205,7 +205,7 @@ def write_report(
     )
 
 
-def _posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, PosthocRun]:
+def read_posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, PosthocRun]:
     """The runs' post-hoc before and after (``load_dataset`` checked the database)."""
     from robofarm import db
 
@@ -216,7 +216,7 @@ def _posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, Posthoc
         engine.dispose()
 
 
-def _stacks(url: str | URL | None, run_ids: Sequence[int]) -> Stacks:
+def read_stacks(url: str | URL | None, run_ids: Sequence[int]) -> Stacks:
     """Each run's recorded stack (None: recorded before runs stored one)."""
     from robofarm import db
 
@@ -229,7 +229,7 @@ def _stacks(url: str | URL | None, run_ids: Sequence[int]) -> Stacks:
         engine.dispose()
 
 
-def _budget(url: str | URL | None) -> BudgetStudy | None:
+def read_budget(url: str | URL | None) -> BudgetStudy | None:
     """The database's latest finished budget study (whatever runs the report covers: a
     study of random robots has none), or None."""
     from robofarm import db

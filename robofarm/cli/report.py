@@ -8,6 +8,7 @@ import sys
 
 from robofarm.cli.common import (
     Subparsers,
+    UsageError,
     add_db,
     existing_run,
     positive_int,
@@ -30,8 +31,34 @@ def cmd_recheck(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_reproduction(args: argparse.Namespace) -> int:
+    from robofarm.analysis.reproduction_report import write_reproduction
+    from robofarm.analysis.reproduction_text import REPRODUCE_COMMANDS
+
+    if args.study is None:
+        raise UsageError("--reproduction: needs --study (the study of the paper's 2 x 2 design)")
+    if args.runs is not None or args.by is not None:
+        raise UsageError("--reproduction: tests a whole study; --runs and --by do not apply")
+    written = write_reproduction(
+        url=args.db,
+        study_id=args.study,
+        out=args.out,
+        force=args.force,
+        commands=REPRODUCE_COMMANDS,
+    )
+    tally = ", ".join(f"{n} {verdict}" for verdict, n in sorted(written.verdicts.items()))
+    print(
+        f"wrote {written.files[0]} and {len(written.files) - 1} figures: the paper's "
+        f"{sum(written.verdicts.values())} claims, {tally}"
+    )
+    return 0
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from robofarm.analysis import format_run_ids, parse_run_ids, write_report
+
+    if args.reproduction:
+        return cmd_reproduction(args)
 
     run_ids = None if args.runs is None else parse_run_ids(args.runs)
     by = None if args.by is None else [key.strip() for key in args.by.split(",") if key.strip()]
@@ -111,6 +138,12 @@ def add_parsers(sub: Subparsers) -> None:
         "--force",
         action="store_true",
         help="write into a non-empty --out (only the report's own files are replaced)",
+    )
+    report.add_argument(
+        "--reproduction",
+        action="store_true",
+        help="instead of the report, test the paper's claims on --study: reproduction.md "
+        "and its figures in --out (docs/reproduction.md is written so)",
     )
     add_db(report)
     report.set_defaults(func=cmd_report)
