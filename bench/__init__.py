@@ -11,9 +11,11 @@ venv), ``render`` (a still's and a video's cost), ``api`` (the REST API under th
 dashboard's read load), ``cli`` (how fast a read command answers). ``common`` holds
 what several share.
 
-Adding a benchmark to the command line is one entry in ``BENCHMARKS``. Each entry imports
-its module inside its callable, never here: the command line builds its parser from this
-registry, and ``robofarm --help`` must not wait for MuJoCo, Ray or SQLAlchemy.
+Adding a benchmark to the command line is one entry in ``BENCHMARKS`` and one in
+``robofarm.cli.bench.FLAGS`` (the flags its subcommand takes; a test keeps the two in
+step). Each entry imports its module inside its callable, never here: the command line
+builds its parser from this registry, and ``robofarm --help`` must not wait for MuJoCo,
+Ray or SQLAlchemy.
 """
 
 from __future__ import annotations
@@ -36,7 +38,8 @@ class Benchmark:
     name: str
     help: str
     run: Callable[[argparse.Namespace], dict[str, object]]
-    """Takes the parsed ``robofarm bench`` arguments, returns the JSON-able report."""
+    """Takes the parsed arguments of its own subcommand (``robofarm.cli.bench.FLAGS``
+    names them), returns the JSON-able report."""
 
 
 def _sim(args: argparse.Namespace) -> dict[str, object]:
@@ -48,14 +51,14 @@ def _sim(args: argparse.Namespace) -> dict[str, object]:
 def _fidelity(args: argparse.Namespace) -> dict[str, object]:
     from robofarm.bench.fidelity import measure
 
-    robots = 100 if args.robots is None else args.robots
-    return measure(robots=robots, seed=args.seed, realisations=args.realisations)
+    return measure(robots=args.robots, seed=args.seed, realisations=args.realisations)
 
 
 def _learn(args: argparse.Namespace) -> dict[str, object]:
-    from robofarm.bench.learn import bench_learn
+    from robofarm.bench.learn import SAMPLES, bench_learn
 
-    return bench_learn(seed=args.seed)
+    samples = SAMPLES if args.samples is None else tuple(args.samples)
+    return bench_learn(seed=args.seed, samples=samples)
 
 
 def _diversity(args: argparse.Namespace) -> dict[str, object]:
@@ -101,11 +104,11 @@ def _learn_reference(args: argparse.Namespace) -> dict[str, object]:
 
     return compare(
         reference_python=args.reference_python or DEFAULT_REFERENCE_PYTHON,
-        robots=20 if args.robots is None else args.robots,
+        robots=args.robots,
         first_robot=args.first_robot,
         bo_seeds=args.bo_seeds,
-        preset=args.preset or "fast",
-        duration=30.0 if args.duration is None else args.duration,
+        preset=args.preset,
+        duration=args.duration,
         budget=args.budget,
         workers=args.workers,
     )
@@ -114,8 +117,7 @@ def _learn_reference(args: argparse.Namespace) -> dict[str, object]:
 def _render(args: argparse.Namespace) -> dict[str, object]:
     from robofarm.bench.render import bench_render
 
-    duration = 2.0 if args.duration is None else args.duration
-    return bench_render(repeats=args.repeats, video_seconds=duration, seed=args.seed)
+    return bench_render(repeats=args.repeats, video_seconds=args.duration, seed=args.seed)
 
 
 def _cli(args: argparse.Namespace) -> dict[str, object]:

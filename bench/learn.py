@@ -1,7 +1,8 @@
 """``robofarm bench learn``: the learner's own time against the simulation it steers.
 
-Issue 10's goal is optimizer time <= 5 % of simulation time per sample under ``paper``
-physics. ``bench_learn`` measures it on a real robot; ``bench_optimizer`` isolates the
+The goal is optimizer time <= 5 % of simulation time per sample under ``paper`` physics,
+at the paper's 30 samples and at the post-hoc phase's 500. ``bench_learn`` measures it on
+a real robot; ``bench_optimizer`` isolates the
 optimizer on a free synthetic objective (``python -m robofarm.bench.learn`` prints the
 per-dimension table that ``worker.learning``'s docstring quotes).
 """
@@ -16,9 +17,16 @@ import numpy as np
 from robofarm import robot
 from robofarm.worker.learning import LearningSettings, learn
 from robofarm.worker.presets import get_preset
-from robofarm.worker.simulation import simulator_for
+from robofarm.worker.simulation import Simulator, simulator_for
 
-__all__ = ["bench_learn", "bench_optimizer", "benchmark_objective", "learn_robot"]
+__all__ = [
+    "GOAL",
+    "SAMPLES",
+    "bench_learn",
+    "bench_optimizer",
+    "benchmark_objective",
+    "learn_robot",
+]
 
 
 def learn_robot(*, pairs: int = 10, seed: int = 0) -> robot.Genome:
@@ -31,18 +39,56 @@ def learn_robot(*, pairs: int = 10, seed: int = 0) -> robot.Genome:
     raise ValueError(f"pairs: no random genome with {pairs} distinct hinges found")
 
 
-def bench_learn(*, seed: int = 0, budget: int = 30, preset: str = "paper") -> dict[str, object]:
-    """Optimizer time per sample against simulation time per sample for one robot's learning.
+SAMPLES = (30, 500)
+"""The runs' sizes: the paper's budget and the post-hoc phase's."""
+GOAL = 0.05
+"""The learner's CPU time at most this share of the simulation's, per sample, under ``paper``."""
+
+
+def bench_learn(
+    *,
+    seed: int = 0,
+    samples: tuple[int, ...] = SAMPLES,
+    preset: str = "paper",
+    duration: float | None = None,
+) -> dict[str, object]:
+    """Optimizer time against simulation time, one learning run of the bench robot per size.
 
     The goal (optimizer <= 5 % of simulation) is stated for the ``paper`` physics, whose
-    30-s trials are what the paper's robots paid for each sample.  Both wall seconds (what
-    ``learn`` records) and CPU seconds of this process are given: on a shared machine the
-    wall clock mostly measures the neighbours, CPU time the work itself.
+    30-s trials are what the paper's robots paid for each sample, and at 500 samples as
+    at 30: the post-hoc phase and the budget study learn with 500.  Both wall seconds
+    (what ``learn`` records) and CPU seconds of this process are given; the goal is
+    judged on CPU seconds, since on a shared machine the wall clock mostly measures the
+    neighbours.  ``duration`` shortens the trials (the tests' smallest size).
     """
     genome = learn_robot(seed=seed)
     body = robot.develop(genome)
-    sim = simulator_for(body, get_preset(preset))
-    settings = LearningSettings(budget=budget)
+    physics = get_preset(preset)
+    sim = simulator_for(body, physics if duration is None else physics.with_duration(duration))
+    runs = [_learning_run(genome, sim, budget=budget, seed=seed) for budget in samples]
+    settings = LearningSettings()
+    return {
+        "robot": {"modules": body.size, "hinges": body.hinge_count, "parameters": sim.dimension},
+        "preset": preset,
+        "duration_s": sim.preset.duration,
+        "learning": {
+            "n_warmup": settings.n_warmup,
+            "n_starts": settings.n_starts,
+            "n_steps": settings.n_steps,
+        },
+        "runs": runs,
+        "goal": {
+            "goal": GOAL,
+            "judged_on": "cpu_ratio_optimizer_to_simulation of every run",
+            "met": all(run["goal_met"] for run in runs),
+        },
+    }
+
+
+def _learning_run(
+    genome: robot.Genome, sim: Simulator, *, budget: int, seed: int
+) -> dict[str, object]:
+    """One learning run of ``budget`` samples: the per-sample and per-suggestion times."""
     simulation_cpu = 0.0
 
     def objective(x: np.ndarray) -> float:
@@ -53,31 +99,26 @@ def bench_learn(*, seed: int = 0, budget: int = 30, preset: str = "paper") -> di
         return fitness
 
     started = time.process_time()
-    result = learn(objective, robot.parameters(genome), settings=settings, seed=seed)
+    result = learn(
+        objective, robot.parameters(genome), settings=LearningSettings(budget=budget), seed=seed
+    )
     optimizer_cpu = time.process_time() - started - simulation_cpu
+    suggestions = max(budget - 1, 1)
+    cpu_ratio = optimizer_cpu / simulation_cpu
     # Per evaluation, x0 included (it needs no suggestion), for both: the ratio is the share.
-    per_sample = {
+    return {
+        "samples": budget,
+        "optimizer_seconds_per_suggestion": round(result.optimizer_seconds / suggestions, 4),
         "optimizer_seconds_per_sample": round(result.optimizer_seconds / budget, 4),
         "simulation_seconds_per_sample": round(result.simulation_seconds / budget, 4),
         "ratio_optimizer_to_simulation": round(
             result.optimizer_seconds / result.simulation_seconds, 4
         ),
+        "cpu_optimizer_seconds_per_suggestion": round(optimizer_cpu / suggestions, 4),
         "cpu_optimizer_seconds_per_sample": round(optimizer_cpu / budget, 4),
         "cpu_simulation_seconds_per_sample": round(simulation_cpu / budget, 4),
-        "cpu_ratio_optimizer_to_simulation": round(optimizer_cpu / simulation_cpu, 4),
-    }
-    return {
-        "robot": {"modules": body.size, "hinges": body.hinge_count, "parameters": sim.dimension},
-        "preset": preset,
-        "duration_s": sim.preset.duration,
-        "samples": budget,
-        "learning": {
-            "n_warmup": settings.n_warmup,
-            "n_starts": settings.n_starts,
-            "n_steps": settings.n_steps,
-        },
-        **per_sample,
-        "goal": 0.05,
+        "cpu_ratio_optimizer_to_simulation": round(cpu_ratio, 4),
+        "goal_met": cpu_ratio <= GOAL,
         "first_sample": result.samples[0].fitness,
         "best": result.best_fitness,
     }

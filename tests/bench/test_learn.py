@@ -27,3 +27,20 @@ def test_bench_optimizer_reports_per_sample_cost() -> None:
 def test_bench_optimizer_refuses_a_bad_dimension(dims: object) -> None:
     with pytest.raises(ValueError, match="dims"):
         bench_optimizer(dims=dims, budget=2)  # type: ignore[arg-type]
+
+
+def test_bench_learn_reports_each_size_and_the_goal() -> None:
+    """At its smallest: two sizes of a few samples, half-second `paper` trials."""
+    from robofarm.bench.learn import GOAL, bench_learn
+
+    report = bench_learn(samples=(2, 3), duration=0.5)
+    runs = report["runs"]
+    assert isinstance(runs, list) and [run["samples"] for run in runs] == [2, 3]
+    for run in runs:
+        assert run["optimizer_seconds_per_suggestion"] > 0.0
+        assert run["cpu_simulation_seconds_per_sample"] > 0.0
+        assert run["goal_met"] == (run["cpu_ratio_optimizer_to_simulation"] <= GOAL)
+    goal = report["goal"]
+    assert isinstance(goal, dict) and goal["goal"] == GOAL
+    assert goal["met"] == all(run["goal_met"] for run in runs)
+    assert report["preset"] == "paper" and report["duration_s"] == 0.5

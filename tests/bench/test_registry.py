@@ -1,4 +1,5 @@
-"""``robofarm bench``: one registry names every benchmark, and the command line reads it.
+"""``robofarm bench``: one registry names every benchmark, and the command line reads it;
+each benchmark is a subcommand that takes its own flags and refuses the others'.
 
 The benchmarks themselves are replaced by recorders here: what is checked is which
 arguments each subcommand hands on, not what the benchmark measures (the neighbouring
@@ -7,8 +8,10 @@ test files do that at toy size).
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
+import re
 import subprocess
 import sys
 
@@ -16,6 +19,7 @@ import pytest
 
 from robofarm.bench import BENCHMARKS, Benchmark
 from robofarm.cli import build_parser, main
+from robofarm.cli.bench import FLAGS
 
 
 def test_the_bench_choices_are_the_registry() -> None:
@@ -162,3 +166,77 @@ def test_bench_cli_times_the_listing_and_names_what_it_loaded() -> None:
     assert {"mujoco", "skopt", "alembic"} <= set(HEAVY)
     goal = report["goal_runs_under_s"]
     assert isinstance(goal, dict) and goal["met"] == (goal["median_s"] < goal["goal"])
+
+
+def _own_flags(name: str) -> set[str]:
+    """The option strings of ``robofarm bench NAME``, as its parser holds them."""
+    parser = build_parser()
+    (benchmarks,) = [
+        action
+        for action in parser._subparsers._group_actions  # type: ignore[union-attr]
+        if isinstance(action, argparse._SubParsersAction)
+    ]
+    bench = benchmarks.choices["bench"]
+    (sub,) = [a for a in bench._actions if isinstance(a, argparse._SubParsersAction)]
+    return {flag for action in sub.choices[name]._actions for flag in action.option_strings}
+
+
+OWN = {name: _own_flags(name) for name in BENCHMARKS}
+EVERY_FLAG = set().union(*OWN.values())
+
+
+def _named(flag: str, text: str) -> bool:
+    """``flag`` appears as itself, not as the start of a longer one (--reference-python)."""
+    return re.search(rf"(?<![\w-]){re.escape(flag)}(?![\w-])", text) is not None
+
+
+def test_every_benchmark_has_its_flags() -> None:
+    assert list(FLAGS) == list(BENCHMARKS)
+
+
+@pytest.mark.parametrize("name", list(BENCHMARKS))
+def test_a_benchmark_refuses_another_ones_flag_naming_it(
+    name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    foreign = sorted(EVERY_FLAG - OWN[name])
+    assert foreign, name
+    for flag in foreign:
+        with pytest.raises(SystemExit) as exited:
+            main(["bench", name, flag, "1"])
+        assert exited.value.code == 2
+        err = capsys.readouterr().err
+        assert "unrecognized arguments" in err and _named(flag, err), (flag, err)
+
+
+def test_learn_refuses_learn_references_flags(capsys: pytest.CaptureFixture[str]) -> None:
+    """The flags once parsed by every benchmark and silently ignored by most."""
+    with pytest.raises(SystemExit) as exited:
+        main(["bench", "learn", "--budget", "300", "--preset", "fast", "--duration", "5"])
+    assert exited.value.code == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1
+    assert all(_named(flag, err) for flag in ("--budget", "--preset", "--duration"))
+
+
+@pytest.mark.parametrize("name", list(BENCHMARKS))
+def test_a_benchmarks_help_lists_its_flags_and_no_other(
+    name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exited:
+        main(["bench", name, "--help"])
+    assert exited.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: robofarm bench {name} ")
+    assert BENCHMARKS[name].help in " ".join(text.split())
+    assert all(_named(flag, text) for flag in OWN[name])
+    assert not [flag for flag in EVERY_FLAG - OWN[name] if _named(flag, text)]
+
+
+def test_learn_measures_30_and_500_samples_by_default(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    seen = _recorded(monkeypatch, "robofarm.bench.learn", "bench_learn", ["bench", "learn"], capsys)
+    assert seen == {"positional": 0, "seed": 0, "samples": (30, 500)}
+    argv = ["bench", "learn", "--samples", "3", "--seed", "2"]
+    seen = _recorded(monkeypatch, "robofarm.bench.learn", "bench_learn", argv, capsys)
+    assert seen == {"positional": 0, "seed": 2, "samples": (3,)}
