@@ -17,12 +17,13 @@ from typing import Any
 
 from sqlalchemy import URL
 
-from robofarm.db.engine import SessionFactory, make_engine, session_factory
+from robofarm.db.engine import make_engine
 from robofarm.db.generations import write_generation
 from robofarm.db.migration import migrate
 from robofarm.db.robots import add_robots, record_result, record_results
 from robofarm.db.rows import GenerationStats, NewRobot, RobotResult
 from robofarm.db.runs import create_run, delete_run
+from robofarm.db.sessions import SessionFactory, session_factory
 
 __all__ = ["bench_writes"]
 

@@ -41,114 +41,265 @@ raise ``ValueError`` naming the argument; a missing run, robot or generation rai
 ``NotFoundError`` (a ``ValueError`` too).
 """
 
-from robofarm.db.engine import (
-    DEFAULT_DATABASE_URL,
-    ENV_DATABASE_URL,
-    SessionFactory,
-    make_engine,
-    parse_url,
-    resolve_url,
-    session_factory,
-)
-from robofarm.db.errors import NotFoundError, TransientError
-from robofarm.db.generations import (
-    generation_stats,
-    generations_missing_diversity,
-    population,
-    set_diversity,
-    write_generation,
-)
-from robofarm.db.job_rows import JobProgress, JobRow, JobTaskRow, NewJobTask
-from robofarm.db.jobs import (
-    cancel_job,
-    claim_job,
-    claimable_jobs,
-    create_job,
-    delete_job,
-    expire_job_lease,
-    get_job,
-    job_progress,
-    job_samples,
-    job_tasks,
-    list_jobs,
-    posthoc_tasks_of_runs,
-    record_job_results,
-    release_job_lease,
-    renew_job_lease,
-    seconds_per_evaluation,
-    set_job_status,
-    set_job_waiting,
-)
-from robofarm.db.migration import current_revision, head_revision, migrate
-from robofarm.db.models import (
-    JOB_KINDS,
-    JOB_STATUSES,
-    ROBOT_STATUSES,
-    RUN_STATUSES,
-    TERMINAL_RUN_STATUSES,
-    Base,
-    GenerationStat,
-    Job,
-    JobSample,
-    JobTask,
-    PopulationMember,
-    Robot,
-    Run,
-    Sample,
-    Study,
-)
-from robofarm.db.reads import (
-    best_robots,
-    dump_run,
-    list_robots,
-    robot_lineage,
-    robot_samples,
-    run_progress,
-    survived_generations,
-)
-from robofarm.db.retry import RETRIED_ERRORS, is_transient, patience_for, with_retries
-from robofarm.db.robots import (
-    add_robots,
-    get_robot,
-    pending_robots,
-    record_result,
-    record_results,
-    robots_of_generation,
-)
-from robofarm.db.rows import (
-    GenerationStats,
-    GenerationStatsRow,
-    NewRobot,
-    RobotResult,
-    RobotRow,
-    RobotSummary,
-    RunRow,
-    SampleRow,
-    StudyRow,
-)
-from robofarm.db.runs import (
-    cancel_run,
-    claim_run,
-    claimable_runs,
-    count_runs,
-    create_run,
-    delete_run,
-    get_run,
-    list_runs,
-    release_lease,
-    renew_lease,
-    set_run_status,
-    set_run_waiting,
-)
-from robofarm.db.studies import (
-    NewStudyRun,
-    best_so_far_of_runs,
-    cancel_study,
-    create_study,
-    delete_study,
-    get_study,
-    list_studies,
-)
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from robofarm.db.engine import (
+        DEFAULT_DATABASE_URL,
+        ENV_DATABASE_URL,
+        make_engine,
+        parse_url,
+        resolve_url,
+    )
+    from robofarm.db.errors import NotFoundError, TransientError
+    from robofarm.db.generations import (
+        generation_stats,
+        generations_missing_diversity,
+        population,
+        set_diversity,
+        write_generation,
+    )
+    from robofarm.db.job_rows import JobProgress, JobRow, JobTaskRow, NewJobTask
+    from robofarm.db.jobs import (
+        cancel_job,
+        claim_job,
+        claimable_jobs,
+        create_job,
+        delete_job,
+        expire_job_lease,
+        get_job,
+        job_progress,
+        job_samples,
+        job_tasks,
+        list_jobs,
+        posthoc_tasks_of_runs,
+        record_job_results,
+        release_job_lease,
+        renew_job_lease,
+        seconds_per_evaluation,
+        set_job_status,
+        set_job_waiting,
+    )
+    from robofarm.db.listing import best_so_far_of_runs, list_runs
+    from robofarm.db.migration import current_revision, head_revision, migrate
+    from robofarm.db.models import (
+        JOB_KINDS,
+        JOB_STATUSES,
+        ROBOT_STATUSES,
+        RUN_STATUSES,
+        TERMINAL_RUN_STATUSES,
+        Base,
+        GenerationStat,
+        Job,
+        JobSample,
+        JobTask,
+        PopulationMember,
+        Robot,
+        Run,
+        Sample,
+        Study,
+    )
+    from robofarm.db.reads import (
+        best_robots,
+        dump_run,
+        list_robots,
+        robot_lineage,
+        robot_samples,
+        run_progress,
+        survived_generations,
+    )
+    from robofarm.db.retry import RETRIED_ERRORS, is_transient, patience_for, with_retries
+    from robofarm.db.robots import (
+        add_robots,
+        get_robot,
+        pending_robots,
+        record_result,
+        record_results,
+        robots_of_generation,
+    )
+    from robofarm.db.rows import (
+        GenerationStats,
+        GenerationStatsRow,
+        NewRobot,
+        RobotResult,
+        RobotRow,
+        RobotSummary,
+        RunRow,
+        SampleRow,
+        StudyRow,
+    )
+    from robofarm.db.runs import (
+        cancel_run,
+        claim_run,
+        claimable_runs,
+        count_runs,
+        create_run,
+        delete_run,
+        get_run,
+        release_lease,
+        renew_lease,
+        set_run_status,
+        set_run_waiting,
+    )
+    from robofarm.db.sessions import SessionFactory, session_factory
+    from robofarm.db.studies import (
+        NewStudyRun,
+        cancel_study,
+        create_study,
+        delete_study,
+        get_study,
+        list_studies,
+    )
+
+_HOMES = {
+    **dict.fromkeys(("SessionFactory", "session_factory"), "sessions"),
+    **dict.fromkeys(("best_so_far_of_runs", "list_runs"), "listing"),
+    **dict.fromkeys(
+        (
+            "DEFAULT_DATABASE_URL",
+            "ENV_DATABASE_URL",
+            "make_engine",
+            "parse_url",
+            "resolve_url",
+        ),
+        "engine",
+    ),
+    **dict.fromkeys(("NotFoundError", "TransientError"), "errors"),
+    **dict.fromkeys(
+        (
+            "generation_stats",
+            "generations_missing_diversity",
+            "population",
+            "set_diversity",
+            "write_generation",
+        ),
+        "generations",
+    ),
+    **dict.fromkeys(("JobProgress", "JobRow", "JobTaskRow", "NewJobTask"), "job_rows"),
+    **dict.fromkeys(
+        (
+            "cancel_job",
+            "claim_job",
+            "claimable_jobs",
+            "create_job",
+            "delete_job",
+            "expire_job_lease",
+            "get_job",
+            "job_progress",
+            "job_samples",
+            "job_tasks",
+            "list_jobs",
+            "posthoc_tasks_of_runs",
+            "record_job_results",
+            "release_job_lease",
+            "renew_job_lease",
+            "seconds_per_evaluation",
+            "set_job_status",
+            "set_job_waiting",
+        ),
+        "jobs",
+    ),
+    **dict.fromkeys(("current_revision", "head_revision", "migrate"), "migration"),
+    **dict.fromkeys(
+        (
+            "JOB_KINDS",
+            "JOB_STATUSES",
+            "ROBOT_STATUSES",
+            "RUN_STATUSES",
+            "TERMINAL_RUN_STATUSES",
+            "Base",
+            "GenerationStat",
+            "Job",
+            "JobSample",
+            "JobTask",
+            "PopulationMember",
+            "Robot",
+            "Run",
+            "Sample",
+            "Study",
+        ),
+        "models",
+    ),
+    **dict.fromkeys(
+        (
+            "best_robots",
+            "dump_run",
+            "list_robots",
+            "robot_lineage",
+            "robot_samples",
+            "run_progress",
+            "survived_generations",
+        ),
+        "reads",
+    ),
+    **dict.fromkeys(("RETRIED_ERRORS", "is_transient", "patience_for", "with_retries"), "retry"),
+    **dict.fromkeys(
+        (
+            "add_robots",
+            "get_robot",
+            "pending_robots",
+            "record_result",
+            "record_results",
+            "robots_of_generation",
+        ),
+        "robots",
+    ),
+    **dict.fromkeys(
+        (
+            "GenerationStats",
+            "GenerationStatsRow",
+            "NewRobot",
+            "RobotResult",
+            "RobotRow",
+            "RobotSummary",
+            "RunRow",
+            "SampleRow",
+            "StudyRow",
+        ),
+        "rows",
+    ),
+    **dict.fromkeys(
+        (
+            "cancel_run",
+            "claim_run",
+            "claimable_runs",
+            "count_runs",
+            "create_run",
+            "delete_run",
+            "get_run",
+            "release_lease",
+            "renew_lease",
+            "set_run_status",
+            "set_run_waiting",
+        ),
+        "runs",
+    ),
+    **dict.fromkeys(
+        (
+            "NewStudyRun",
+            "cancel_study",
+            "create_study",
+            "delete_study",
+            "get_study",
+            "list_studies",
+        ),
+        "studies",
+    ),
+}
+"""Each exported name's module, imported the first time the name is asked for (PEP 562):
+``robofarm runs`` reads through ``db.listing`` and the Core tables alone, and would pay
+for the ORM models and every query module if this package imported them all at once."""
+
+
+def __getattr__(name: str) -> object:
+    home = _HOMES.get(name)
+    if home is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "DEFAULT_DATABASE_URL",

@@ -14,22 +14,19 @@ import os
 import re
 import sqlite3
 import time
-from typing import Any, TypeAlias
+from typing import Any
 
 from sqlalchemy import URL, Engine, create_engine, event, make_url
 from sqlalchemy.exc import ArgumentError, NoSuchModuleError
-from sqlalchemy.orm import Session, sessionmaker
 
 __all__ = [
     "DEFAULT_DATABASE_URL",
     "ENV_DATABASE_URL",
     "ENV_PASSWORD_FILE",
     "SQLITE_BUSY_TIMEOUT_MS",
-    "SessionFactory",
     "make_engine",
     "parse_url",
     "resolve_url",
-    "session_factory",
 ]
 
 ENV_DATABASE_URL = "ROBOFARM_DATABASE_URL"
@@ -40,8 +37,6 @@ DEFAULT_DATABASE_URL = "sqlite:///robofarm.sqlite"
 SQLITE_BUSY_TIMEOUT_MS = 30_000
 """How long a SQLite writer waits for the lock before ``database is locked`` (30 s)."""
 
-SessionFactory: TypeAlias = sessionmaker[Session]
-"""What ``session_factory`` returns; callers type their parameters with it."""
 
 _POSTGRES_DRIVERS: frozenset[str | None] = frozenset({None, "psycopg"})
 _SQLITE_DRIVERS: frozenset[str | None] = frozenset({None, "pysqlite"})
@@ -176,9 +171,3 @@ def make_engine(url: str | URL | None = None, **kwargs: Any) -> Engine:
     if engine.dialect.name == "sqlite":
         event.listen(engine, "connect", _sqlite_on_connect)
     return engine
-
-
-def session_factory(engine: Engine) -> SessionFactory:
-    """Sessions bound to ``engine``. ``expire_on_commit=False`` because query functions
-    return plain snapshots anyway and callers commit then keep using them."""
-    return sessionmaker(bind=engine, expire_on_commit=False)

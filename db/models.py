@@ -15,7 +15,7 @@ new revision.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Final
+from typing import Any
 
 from sqlalchemy import (
     JSON,
@@ -26,16 +26,26 @@ from sqlalchemy import (
     ForeignKeyConstraint,
     Index,
     Integer,
-    MetaData,
     String,
     Text,
     UniqueConstraint,
     text,
 )
-from sqlalchemy.engine import Dialect
 from sqlalchemy.orm import DeclarativeBase, Mapped, mapped_column
-from sqlalchemy.types import TypeDecorator, TypeEngine
 
+from robofarm.db.tables import (
+    JOB_KINDS,
+    JOB_STATUSES,
+    JOB_TASK_STATUSES,
+    METADATA,
+    ROBOT_STATUSES,
+    RUN_STATUSES,
+    TERMINAL_RUN_STATUSES,
+    ConfigJSON,
+    generation_stats,
+    runs,
+)
+from robofarm.db.tables import in_list as _in
 from robofarm.db.types import UTCDateTime, utcnow
 
 __all__ = [
@@ -57,87 +67,38 @@ __all__ = [
     "Study",
 ]
 
-RUN_STATUSES: Final = ("queued", "running", "finished", "failed", "cancelled")
-TERMINAL_RUN_STATUSES: Final = ("finished", "failed", "cancelled")
-ROBOT_STATUSES: Final = ("pending", "done", "failed")
-JOB_STATUSES: Final = RUN_STATUSES
-JOB_TASK_STATUSES: Final = ROBOT_STATUSES
-JOB_KINDS: Final = ("posthoc", "budget")
-"""What a job may be: ``posthoc`` (more learning for a population) or ``budget`` (the
-learning-budget study, ``robofarm budget-study``); checked in code, not by a CHECK
-constraint, so that a new kind needs no migration."""
-
-NAMING_CONVENTION: Final = {
-    "ix": "ix_%(table_name)s_%(column_0_N_name)s",
-    "uq": "uq_%(table_name)s_%(column_0_N_name)s",
-    "ck": "ck_%(table_name)s_%(constraint_name)s",
-    "fk": "fk_%(table_name)s_%(column_0_N_name)s_%(referred_table_name)s",
-    "pk": "pk_%(table_name)s",
-}
-"""Deterministic constraint names, so migrations can refer to them on both databases."""
-
-
-class ConfigJSON(TypeDecorator[Any]):
-    """JSON, and JSONB on PostgreSQL (for ``config @> ...`` queries of docs/schema.md).
-
-    The variant is chosen per dialect when a connection first needs it, not written as
-    ``JSON().with_variant(JSONB(), ...)``: importing SQLAlchemy's PostgreSQL dialect, with
-    its asyncio drivers, is a sixteenth of ``robofarm runs`` on SQLite, which never uses it.
-    """
-
-    impl = JSON
-    cache_ok = True
-
-    def load_dialect_impl(self, dialect: Dialect) -> TypeEngine[Any]:
-        if dialect.name == "postgresql":
-            from sqlalchemy.dialects.postgresql import JSONB
-
-            return dialect.type_descriptor(JSONB())
-        return dialect.type_descriptor(JSON())
-
-
-def _in(values: tuple[str, ...]) -> str:
-    return ", ".join(f"'{value}'" for value in values)
-
 
 class Base(DeclarativeBase):
-    metadata = MetaData(naming_convention=NAMING_CONVENTION)
+    metadata = METADATA
 
 
 class Run(Base):
     """One evolutionary run. ``generation`` is the last *completed* generation (-1: none),
     ``evaluations`` the function evaluations spent so far; both advance together in
-    ``write_generation`` so a resumed run knows exactly where to carry on."""
+    ``write_generation`` so a resumed run knows exactly where to carry on. Its columns are
+    ``db.tables.runs``'."""
 
-    __tablename__ = "runs"
-    __table_args__ = (
-        CheckConstraint(f"status IN ({_in(RUN_STATUSES)})", name="status"),
-        Index(None, "status"),
-        Index(None, "study_id"),
-    )
+    __table__ = runs
 
-    id: Mapped[int] = mapped_column(Integer, primary_key=True, autoincrement=True)
-    name: Mapped[str | None] = mapped_column(String(200))
-    config: Mapped[dict[str, Any]] = mapped_column(ConfigJSON)
-    seed: Mapped[int] = mapped_column(BigInteger)
-    status: Mapped[str] = mapped_column(String(16), default="queued", server_default="queued")
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
-    started_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
-    finished_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
-    updated_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow, onupdate=utcnow)
-    lease_owner: Mapped[str | None] = mapped_column(String(200))
-    lease_expires_at: Mapped[datetime | None] = mapped_column(UTCDateTime)
-    generation: Mapped[int] = mapped_column(Integer, default=-1, server_default=text("-1"))
-    evaluations: Mapped[int] = mapped_column(BigInteger, default=0, server_default=text("0"))
-    error: Mapped[str | None] = mapped_column(Text)
-    # Deliberately not a foreign key (see revision 0003): a run outlives its study.
-    study_id: Mapped[int | None] = mapped_column(Integer)
-    condition: Mapped[str | None] = mapped_column(String(200))
-    # The software that simulates it (``worker.stack``; revision 0005): null before then.
-    stack: Mapped[dict[str, Any] | None] = mapped_column(ConfigJSON)
-    fingerprint: Mapped[str | None] = mapped_column(String(32))
-    waiting: Mapped[str | None] = mapped_column(Text)
-    """Why the run makes no progress now (no node has its physics); null while it does."""
+    id: Mapped[int]
+    name: Mapped[str | None]
+    config: Mapped[dict[str, Any]]
+    seed: Mapped[int]
+    status: Mapped[str]
+    created_at: Mapped[datetime]
+    started_at: Mapped[datetime | None]
+    finished_at: Mapped[datetime | None]
+    updated_at: Mapped[datetime]
+    lease_owner: Mapped[str | None]
+    lease_expires_at: Mapped[datetime | None]
+    generation: Mapped[int]
+    evaluations: Mapped[int]
+    error: Mapped[str | None]
+    study_id: Mapped[int | None]
+    condition: Mapped[str | None]
+    stack: Mapped[dict[str, Any] | None]
+    fingerprint: Mapped[str | None]
+    waiting: Mapped[str | None]
 
 
 class Study(Base):
@@ -215,23 +176,22 @@ class PopulationMember(Base):
 class GenerationStat(Base):
     """Fitness statistics of one generation's population. ``diversity`` (zss, unit-cost
     Zhang-Shasha) and ``diversity_paper`` (the paper's top-down tree edit distance, the one
-    its figures report) are filled later, off the coordinator's critical path."""
+    its figures report) are filled later, off the coordinator's critical path. Its columns
+    are ``db.tables.generation_stats``'."""
 
-    __tablename__ = "generation_stats"
+    __table__ = generation_stats
 
-    run_id: Mapped[int] = mapped_column(
-        Integer, ForeignKey("runs.id", ondelete="CASCADE"), primary_key=True
-    )
-    generation: Mapped[int] = mapped_column(Integer, primary_key=True)
-    best: Mapped[float] = mapped_column(Double)
-    mean: Mapped[float] = mapped_column(Double)
-    std: Mapped[float] = mapped_column(Double)
-    best_so_far: Mapped[float] = mapped_column(Double)
-    diversity: Mapped[float | None] = mapped_column(Double)
-    diversity_paper: Mapped[float | None] = mapped_column(Double)
-    evaluations: Mapped[int] = mapped_column(BigInteger)
-    wall_seconds: Mapped[float] = mapped_column(Double)
-    created_at: Mapped[datetime] = mapped_column(UTCDateTime, default=utcnow)
+    run_id: Mapped[int]
+    generation: Mapped[int]
+    best: Mapped[float]
+    mean: Mapped[float]
+    std: Mapped[float]
+    best_so_far: Mapped[float]
+    diversity: Mapped[float | None]
+    diversity_paper: Mapped[float | None]
+    evaluations: Mapped[int]
+    wall_seconds: Mapped[float]
+    created_at: Mapped[datetime]
 
 
 class Sample(Base):

@@ -22,8 +22,9 @@ from robofarm.db._checks import (
     _run_status,
     _stack_values,
 )
-from robofarm.db._sql import AnyRow, _rowcount, _utc
+from robofarm.db._sql import _rowcount, _utc
 from robofarm.db.errors import NotFoundError
+from robofarm.db.listing import RUN_COLUMNS, run_row
 from robofarm.db.models import TERMINAL_RUN_STATUSES, Run
 from robofarm.db.rows import RunRow
 from robofarm.db.types import utcnow
@@ -35,7 +36,6 @@ __all__ = [
     "create_run",
     "delete_run",
     "get_run",
-    "list_runs",
     "release_lease",
     "renew_lease",
     "set_run_status",
@@ -43,31 +43,8 @@ __all__ = [
 ]
 
 
-_RUN_COLUMNS: Final = (
-    Run.id,
-    Run.name,
-    Run.config,
-    Run.seed,
-    Run.status,
-    Run.created_at,
-    Run.started_at,
-    Run.finished_at,
-    Run.updated_at,
-    Run.generation,
-    Run.evaluations,
-    Run.lease_owner,
-    Run.lease_expires_at,
-    Run.error,
-    Run.study_id,
-    Run.condition,
-    Run.stack,
-    Run.fingerprint,
-    Run.waiting,
-)
-
-
-def _run_row(row: AnyRow) -> RunRow:
-    return RunRow(**row._mapping)
+_RUN_COLUMNS: Final = RUN_COLUMNS
+_run_row = run_row
 
 
 def create_run(
@@ -111,28 +88,6 @@ def set_run_waiting(session: Session, run_id: int, waiting: str | None) -> None:
 def get_run(session: Session, run_id: int) -> RunRow | None:
     row = session.execute(select(*_RUN_COLUMNS).where(Run.id == run_id)).one_or_none()
     return None if row is None else _run_row(row)
-
-
-def list_runs(
-    session: Session,
-    *,
-    status: str | None = None,
-    study_id: int | None = None,
-    limit: int | None = None,
-    offset: int = 0,
-) -> list[RunRow]:
-    """All runs (or those with ``status``, or of one study), oldest first; with ``limit``
-    at most that many, after skipping ``offset``."""
-    stmt = select(*_RUN_COLUMNS).order_by(Run.id)
-    if status is not None:
-        stmt = stmt.where(Run.status == _run_status(status))
-    if study_id is not None:
-        stmt = stmt.where(Run.study_id == study_id)
-    if offset:
-        stmt = stmt.offset(offset)
-    if limit is not None:
-        stmt = stmt.limit(limit)
-    return [_run_row(row) for row in session.execute(stmt)]
 
 
 def count_runs(session: Session, *, status: str | None = None) -> int:

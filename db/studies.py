@@ -11,21 +11,20 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
 
-from sqlalchemy import delete, func, insert, select, update
+from sqlalchemy import delete, insert, select, update
 from sqlalchemy.orm import Session
 
 from robofarm.db._checks import _int, _json_object, _text
 from robofarm.db._leases import cancelled_values
 from robofarm.db._sql import AnyRow, _rowcount
 from robofarm.db.errors import NotFoundError
-from robofarm.db.models import TERMINAL_RUN_STATUSES, GenerationStat, Run, Study
+from robofarm.db.models import TERMINAL_RUN_STATUSES, Run, Study
 from robofarm.db.rows import StudyRow
 from robofarm.db.runs import create_run
 from robofarm.db.types import utcnow
 
 __all__ = [
     "NewStudyRun",
-    "best_so_far_of_runs",
     "cancel_study",
     "create_study",
     "delete_study",
@@ -120,16 +119,3 @@ def delete_study(session: Session, study_id: int) -> bool:
     )
     stmt = delete(Study).where(Study.id == study_id).execution_options(synchronize_session=False)
     return _rowcount(session.execute(stmt)) == 1
-
-
-def best_so_far_of_runs(session: Session, run_ids: Sequence[int]) -> dict[int, float]:
-    """Each run's best fitness so far (its last generation's), one query for a whole study;
-    a run without a completed generation is absent."""
-    if not run_ids:
-        return {}
-    stmt = (
-        select(GenerationStat.run_id, func.max(GenerationStat.best_so_far))
-        .where(GenerationStat.run_id.in_(list(run_ids)))
-        .group_by(GenerationStat.run_id)
-    )
-    return {int(run_id): float(best) for run_id, best in session.execute(stmt)}

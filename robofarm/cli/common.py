@@ -17,6 +17,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, NoReturn, TypeAlias
 
 if TYPE_CHECKING:
+    from sqlalchemy import Engine
+
     from robofarm import robot
     from robofarm.coordinator.stopping import Stopped
     from robofarm.db import RunRow, SessionFactory
@@ -187,6 +189,19 @@ def print_json(data: object) -> None:
     print(json.dumps(data, indent=2))
 
 
+def engine_for(url: str | None, *, create: bool) -> Engine:
+    """An engine on the database at ``url``, migrated to the current schema, for the reads
+    that need no ORM session (``robofarm runs``); the rules of ``sessions_for``."""
+    from robofarm import db
+    from robofarm.db.naming import require_existing
+
+    if not create:
+        require_existing(url)
+    engine = db.make_engine(url)
+    db.migrate(engine)
+    return engine
+
+
 def sessions_for(url: str | None, *, create: bool) -> SessionFactory:
     """Sessions on the database at ``url``, migrated to the current schema.
 
@@ -196,13 +211,8 @@ def sessions_for(url: str | None, *, create: bool) -> SessionFactory:
     at an older revision is upgraded either way, as every robofarm process does.
     """
     from robofarm import db
-    from robofarm.db.naming import require_existing
 
-    if not create:
-        require_existing(url)
-    engine = db.make_engine(url)
-    db.migrate(engine)
-    return db.session_factory(engine)
+    return db.session_factory(engine_for(url, create=create))
 
 
 def existing_run(sessions: SessionFactory, run_id: int, url: str | None) -> RunRow:

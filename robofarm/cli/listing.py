@@ -16,7 +16,9 @@ from typing import TYPE_CHECKING, Any
 from robofarm.worker.stack import UNKNOWN
 
 if TYPE_CHECKING:
-    from robofarm.db import RunRow, SessionFactory
+    from sqlalchemy import Engine
+
+    from robofarm.db import RunRow
 
 STATES = ("queued", "running", "stopped", "finished", "failed", "cancelled")
 """Every state ``--status`` may ask for, in a run's order of life."""
@@ -61,29 +63,28 @@ def _one_line(text: str) -> str:
     return " ".join(text.split())
 
 
-def _rows(
-    sessions: SessionFactory, state: str | None
-) -> tuple[list[RunRow], dict[int, float], datetime]:
+def _rows(engine: Engine, state: str | None) -> tuple[list[RunRow], dict[int, float], datetime]:
     """The runs in ``state`` (every run for None), their best so far, and the moment their
     states were judged at, which the caller shows them at too: a lease that lapses between
-    the two must not put a run filtered as running on the page as stopped."""
-    from robofarm import db
+    the two must not put a run filtered as running on the page as stopped. Read in one
+    transaction over a Core connection (``db.listing``): no ORM session, no ORM import."""
+    from robofarm.db.listing import best_so_far_of_runs, list_runs
 
     now = datetime.now(UTC)
-    with sessions() as session:
-        rows = db.list_runs(session)
+    with engine.connect() as connection:
+        rows = list_runs(connection)
         rows = [r for r in rows if state is None or state_of(r, now) == state]
-        best = db.best_so_far_of_runs(session, [r.id for r in rows])
+        best = best_so_far_of_runs(connection, [r.id for r in rows])
     return rows, best, now
 
 
-def runs_table(sessions: SessionFactory, *, db_option: str = "", state: str | None = None) -> str:
+def runs_table(engine: Engine, *, db_option: str = "", state: str | None = None) -> str:
     """The runs as a table, oldest first. ``gen`` is the last completed generation (``-``
     before generation 0 is stored); ``best`` the best fitness so far in metres; ``physics``
     the fingerprint of the stack the run is simulated with; a run that makes no progress
     now has the reason on the line under it. ``db_option`` (`` --db URL``) goes into the
     hint of an empty database, so that the run it suggests lands in this one."""
-    rows, best, now = _rows(sessions, state)
+    rows, best, now = _rows(engine, state)
     if not rows:
         if state is not None:
             return f"no {state} runs"
@@ -122,14 +123,14 @@ def runs_table(sessions: SessionFactory, *, db_option: str = "", state: str | No
     return "\n".join(lines)
 
 
-def runs_json(sessions: SessionFactory, *, state: str | None = None) -> list[dict[str, Any]]:
+def runs_json(engine: Engine, *, state: str | None = None) -> list[dict[str, Any]]:
     """The runs as ``robofarm runs --json`` prints them, oldest first: identity, ``status``
     as stored and ``state`` as it is (see the module), progress, the best fitness so far
     (null before a completed generation), times (ISO 8601, UTC) and ``elapsed_s``, and the
     software that simulates each: ``stack`` as recorded (null for runs recorded before
     stacks were), its ``fingerprint`` (``unknown`` then) and ``waiting``, why the run makes
     no progress now (null when nothing holds it up)."""
-    rows, best, now = _rows(sessions, state)
+    rows, best, now = _rows(engine, state)
     return [
         {
             "id": r.id,

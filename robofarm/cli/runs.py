@@ -16,6 +16,7 @@ from robofarm.cli.common import (
     add_db,
     add_farm,
     add_polling,
+    engine_for,
     existing_run,
     farm_options,
     print_json,
@@ -239,14 +240,17 @@ def cmd_cancel(args: argparse.Namespace) -> int:
 
 
 def cmd_runs(args: argparse.Namespace) -> int:
-    sessions = sessions_for(args.db, create=False)
+    engine = engine_for(args.db, create=False)
     from robofarm.cli.listing import runs_json, runs_table
     from robofarm.db.naming import db_option
 
-    if args.json:
-        print_json(runs_json(sessions, state=args.status))
-    else:
-        print(runs_table(sessions, db_option=db_option(args.db), state=args.status))
+    try:
+        if args.json:
+            print_json(runs_json(engine, state=args.status))
+        else:
+            print(runs_table(engine, db_option=db_option(args.db), state=args.status))
+    finally:
+        engine.dispose()
     return 0
 
 
