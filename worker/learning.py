@@ -48,6 +48,19 @@ samples themselves), so each L-BFGS-B step costs one evaluation instead of d + 1
 ``tests/worker/test_learning.py`` checks the posterior against ``predict`` and the
 gradient against finite differences.
 
+What grows with the samples, and what is done about it
+------------------------------------------------------
+At 500 samples (the post-hoc phase, the budget study) each likelihood evaluation of the
+fit factors and inverts a 500 x 500 matrix, and each 10,000-point batch needs a
+triangular solve against it (10,000 x 500 x 500 / 2 products).  Two shortcuts leave
+every suggestion as it was (``tests/worker/test_learning_reference.py`` compares whole
+runs with ones recorded before them, to 1e-9): the fit's L-BFGS-B runs share their
+likelihood values (``_RememberingLbfgs``: most runs end on the same bound of the
+length scale), and a batch's best point is found with the exact standard deviation
+computed only for the points whose cheap upper bound can still beat the best exact value
+(``Posterior.best_ucb``).  The rest, the fit's remaining evaluations, the kernel values
+of both batches and the L-BFGS-B runs on the acquisition, still grows with the samples.
+
 Where this differs from the paper's code, deliberately
 ------------------------------------------------------
 * The steps of 3. are clipped into [0, 1]; the paper's are not, so its robots can be
