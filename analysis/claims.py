@@ -178,7 +178,7 @@ CLAIMS: Final = (
         statement="Table 1: a post-hoc learning phase (500 samples) on the population of the "
         "last generation that learning reaches raises elitist evolution only much more than "
         "generational (+2.29 against +0.92), and does not catch up with evolution with "
-        "learning.",
+        "learning (given the same phase).",
         comparisons=(
             _c(
                 "posthoc_gain",
@@ -195,7 +195,6 @@ CLAIMS: Final = (
                 ELITIST_LEARNING,
                 "less",
                 "3.96 apart before, 1.67 after",
-                second_metric="best",
             ),
             _c(
                 "posthoc_after",
@@ -204,7 +203,6 @@ CLAIMS: Final = (
                 GENERATIONAL_LEARNING,
                 "less",
                 "lower after the phase",
-                second_metric="best",
             ),
         ),
     ),

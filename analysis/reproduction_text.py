@@ -142,11 +142,7 @@ def _claim_section(result: ClaimResult) -> list[str]:
         lines.append(
             f"The best robot of {len(phase.same)} of {total} runs has the same phase on its "
             f"mirrored joints; in {len(phase.opposite)} they are opposite"
-            + (
-                f" (runs {', '.join(str(r) for r in phase.opposite)})."
-                if phase.opposite
-                else "."
-            )
+            + (f" (runs {', '.join(str(r) for r in phase.opposite)})." if phase.opposite else ".")
         )
     return [*lines, ""]
 
@@ -249,6 +245,14 @@ def reproduction_markdown(
         "generations. Scaled down as below; the seeds are the same in every condition.",
         "",
         *_scale(runs, posthoc),
+        "",
+        f"{_per_condition(runs)} runs a condition, with the same seeds in each: 8 is the "
+        "fewest at which the exact two-sided Mann-Whitney p of two conditions can fall "
+        "below the paper's 0.001 even with one run out of order (7 and 7 need a perfect "
+        "separation). Trials under `fast` physics where the paper used its own model: what "
+        "that costs (how `fast` ranks robots against `paper`, and a `fast` run's best "
+        "robots re-evaluated under `paper`) is measured in [fidelity.md](fidelity.md) and "
+        "[benchmarks.md](benchmarks.md).",
         "",
         *_physics(runs, stacks),
         "",

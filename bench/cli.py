@@ -22,7 +22,18 @@ __all__ = ["GOAL_SECONDS", "bench_cli"]
 GOAL_SECONDS = 0.5
 """``robofarm runs``' median wall time this benchmark holds the listing to."""
 
-HEAVY = ("mujoco", "ray", "skopt", "sklearn", "scipy", "alembic", "pydantic", "zss", "tqdm")
+HEAVY = (
+    "mujoco",
+    "ray",
+    "skopt",
+    "sklearn",
+    "scipy",
+    "alembic",
+    "pydantic",
+    "zss",
+    "tqdm",
+    "sqlalchemy.orm",
+)
 """Packages a listing has no use for; the report names those it loaded anyway."""
 
 

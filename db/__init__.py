@@ -3,8 +3,11 @@
 One database holds many runs. The coordinator writes through these functions only (it
 never writes SQL); the API and users' analysis read the same tables (see docs/schema.md).
 
-Modules, one concept each: ``engine`` (URLs, engines, sessions), ``types`` (portable
-timestamps), ``models`` (the schema), ``migration`` (Alembic upgrades: ``migrate``),
+Modules, one concept each: ``engine`` (URLs, engines), ``sessions`` (the ORM's
+sessions over them), ``types`` (portable timestamps), ``tables`` (the metadata and the
+tables a listing reads, in Core), ``models`` (the schema, mapping those tables and
+declaring the rest), ``listing`` (the runs and their best so far, Core queries a
+``Connection`` or a ``Session`` runs), ``migration`` (Alembic upgrades: ``migrate``),
 ``rows`` (frozen snapshots in and out), the queries by concern: ``runs`` (runs and their
 leases), ``robots`` (robots, their results and samples), ``generations`` (populations,
 statistics, diversity), ``reads`` (what the API and analysis read), ``studies`` (a
@@ -12,8 +15,9 @@ study and its runs, made in one transaction) and ``jobs`` (batches of learning t
 beside the runs, ``job_rows`` their snapshots), over the private
 ``_checks`` (argument validation) and ``_sql`` (shared statement helpers); ``retry``
 (transient-error retries), ``errors``; the write paths' timing is ``robofarm.bench.db``.
-Every name is exported here, so callers write ``db.create_run(...)``; the modules of this
-package import each other, never the package itself.
+Every name is exported here, so callers write ``db.create_run(...)``, and imported the
+first time it is asked for; the modules of this package import each other, never the
+package itself.
 
 Transaction convention
 ----------------------

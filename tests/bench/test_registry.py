@@ -163,7 +163,7 @@ def test_bench_cli_times_the_listing_and_names_what_it_loaded() -> None:
     listing = report["robofarm_runs"]
     assert isinstance(listing, dict) and listing["median_s"] > 0
     assert report["runs_loaded_heavy"] == []  # neither MuJoCo nor Ray, the learner, Alembic
-    assert {"mujoco", "skopt", "alembic"} <= set(HEAVY)
+    assert {"mujoco", "skopt", "alembic", "sqlalchemy.orm"} <= set(HEAVY)
     goal = report["goal_runs_under_s"]
     assert isinstance(goal, dict) and goal["met"] == (goal["median_s"] < goal["goal"])
 
