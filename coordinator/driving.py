@@ -18,7 +18,7 @@ from tqdm import tqdm
 
 from robofarm import db
 from robofarm.coordinator.child import ChildProcessDispatcher
-from robofarm.coordinator.concurrency import AUTO_MAX_RUNS, RunsAtOnce
+from robofarm.coordinator.concurrency import AUTO_MAX_RUNS, AUTO_TASKS_PER_CPU, RunsAtOnce
 from robofarm.coordinator.dispatch import Dispatcher, LocalDispatcher, RayDispatcher
 from robofarm.coordinator.errors import CoordinatorStopped, LeaseError
 from robofarm.coordinator.runner import Coordinator, Progress, ProgressCallback
@@ -405,8 +405,9 @@ def _serve_concurrently(
     if runs.fixed is None:
         cpus = farm.capacity() if isinstance(farm, RayDispatcher) else 1
         log(
-            f"concurrent runs: auto, {runs.expected(tasks=200, cpus=cpus)} of the paper's "
-            f"200 robots a generation on this farm's {cpus} CPUs (see docs/cluster.md)"
+            f"concurrent runs: auto, as many as keep {AUTO_TASKS_PER_CPU} robots a generation "
+            f"for each of this farm's {cpus} CPUs ({runs.expected(tasks=200, cpus=cpus)} at "
+            "once of the paper's 200-robot runs; see docs/cluster.md)"
         )
 
     def drive_one(work: Work) -> bool:
