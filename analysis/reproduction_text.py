@@ -149,8 +149,10 @@ def _claim_section(result: ClaimResult) -> list[str]:
 
 def _scale(runs: Sequence[RunData], posthoc: Mapping[int, PosthocRun]) -> list[str]:
     def shared(key: str) -> str:
-        values = sorted({str(run.config.get(key)) for run in runs})
-        return ", ".join(values)
+        values = {run.config.get(key) for run in runs}
+        return ", ".join(
+            f"{v:,}" if isinstance(v, int) else str(v) for v in sorted(values, key=str)
+        )
 
     lines = ["| | the paper | this study |", "|---|---:|---:|"]
     for key, words, paper in _PAPER_SCALE:
@@ -304,8 +306,8 @@ def reproduction_markdown(
         "",
         f"`{REGENERATE}` runs, in a fresh database:",
         "",
-        "```console",
-        *commands,
+        "```sh",
+        *(f"STUDY=$({c})" if i == 0 else c for i, c in enumerate(commands)),
         "```",
         "",
     ]

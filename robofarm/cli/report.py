@@ -47,9 +47,10 @@ def cmd_reproduction(args: argparse.Namespace) -> int:
         commands=REPRODUCE_COMMANDS,
     )
     tally = ", ".join(f"{n} {verdict}" for verdict, n in sorted(written.verdicts.items()))
+    figures = len(written.files) - 1
     print(
-        f"wrote {written.files[0]} and {len(written.files) - 1} figures: the paper's "
-        f"{sum(written.verdicts.values())} claims, {tally}"
+        f"wrote {written.files[0]} and {figures} figure{'' if figures == 1 else 's'}: the "
+        f"paper's {sum(written.verdicts.values())} claims, {tally}"
     )
     return 0
 
