@@ -129,11 +129,22 @@ def series_gid(index: int) -> str:
     return f"series-{index}"
 
 
-def line_chart(bands: Sequence[Band], *, title: str, x_label: str, y_label: str) -> MplFigure:
+def line_chart(
+    bands: Sequence[Band],
+    *,
+    title: str,
+    x_label: str,
+    y_label: str,
+    gids: Sequence[str] | None = None,
+) -> MplFigure:
     """``bands`` as lines over their shaded intervals, in the order given, with a legend
     below the axes (condition labels are long). Only finite means are drawn, and an
     interval only where both bounds are finite (a single run has none); a curve of one
-    point is a dot, and a condition with no value yet stays in the legend, saying so."""
+    point is a dot, and a condition with no value yet stays in the legend, saying so.
+    ``gids`` name the lines in the SVG (default ``series_gid`` of each index), so that a
+    chart whose series mean different things (best, mean) can be read by name."""
+    if gids is not None and len(gids) != len(bands):
+        raise ValueError(f"gids: one per band, got {len(gids)} for {len(bands)}")
     figure = MplFigure(figsize=(7.6, 4.6 + 0.2 * len(bands)), layout="constrained")
     ax = figure.subplots()
     drawn = False
@@ -155,7 +166,7 @@ def line_chart(bands: Sequence[Band], *, title: str, x_label: str, y_label: str)
             marker="o" if int(finite.sum()) == 1 else "",
             markersize=4,
             label=band.label if finite.any() else f"{band.label} (no data yet)",
-            gid=series_gid(index),
+            gid=series_gid(index) if gids is None else gids[index],
         )
         drawn = drawn or bool(finite.any())
     if not drawn:

@@ -142,11 +142,7 @@ def _claim_section(result: ClaimResult) -> list[str]:
         lines.append(
             f"The best robot of {len(phase.same)} of {total} runs has the same phase on its "
             f"mirrored joints; in {len(phase.opposite)} they are opposite"
-            + (
-                f" (runs {', '.join(str(r) for r in phase.opposite)})."
-                if phase.opposite
-                else "."
-            )
+            + (f" (runs {', '.join(str(r) for r in phase.opposite)})." if phase.opposite else ".")
         )
     return [*lines, ""]
 

@@ -23,6 +23,7 @@ RobotId = Annotated[
     int, Path(ge=0, le=MAX_ID, description="the robot's id within its run (0: the first)")
 ]
 """Robot ids start at 0 in every run (the coordinator assigns them in birth order)."""
+StudyId = Annotated[int, Path(gt=0, le=MAX_ID, description="the study's id")]
 
 
 def get_sessions(request: Request) -> db.SessionFactory:

@@ -3,7 +3,7 @@
 from fastapi import APIRouter, Depends
 
 from robofarm.api.auth import UNAUTHORIZED, authorize
-from robofarm.api.routes import health, jobs, media, page, robots, runs, studies
+from robofarm.api.routes import charts, health, jobs, media, page, robots, runs, studies
 
 api_router = APIRouter()
 api_router.include_router(health.router)
@@ -15,6 +15,7 @@ api_router.include_router(robots.router, dependencies=_guard, responses=UNAUTHOR
 api_router.include_router(studies.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(jobs.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(media.router, dependencies=_guard, responses=UNAUTHORIZED)
+api_router.include_router(charts.router, dependencies=_guard, responses=UNAUTHORIZED)
 api_router.include_router(page.router)
 
 __all__ = ["api_router"]

@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, HTTPException, Path, Query, status
+from fastapi import APIRouter, Query, status
 from fastapi.exceptions import RequestValidationError
-from sqlalchemy.orm import Session
 
 from robofarm import db
-from robofarm.api.deps import MAX_ID, SessionDep
+from robofarm.api.deps import SessionDep, StudyId
+from robofarm.api.routes.lookup import NO_STUDY, study_or_404
 from robofarm.api.study_schemas import ConditionPublic, StudyCreate, StudyPublic, StudyRunPublic
 from robofarm.experiments.cost import runs_cost
 from robofarm.experiments.design import StudyDesign, StudyError, parse_design, study_preset
@@ -23,9 +23,6 @@ from robofarm.experiments.studies import StudyProgress, study_progress
 from robofarm.worker.stack import current_without_mujoco
 
 router = APIRouter(prefix="/studies", tags=["studies"])
-
-StudyId = Annotated[int, Path(gt=0, le=MAX_ID, description="the study's id")]
-NO_STUDY: dict[int | str, dict[str, Any]] = {404: {"description": "no study with this id"}}
 
 
 def _design(body: StudyCreate) -> StudyDesign:
@@ -72,13 +69,6 @@ def _public(progress: StudyProgress) -> StudyPublic:
     )
 
 
-def _study_or_404(session: Session, study_id: int) -> db.StudyRow:
-    study = db.get_study(session, study_id)
-    if study is None:
-        raise HTTPException(status.HTTP_404_NOT_FOUND, detail=f"study {study_id}: no such study")
-    return study
-
-
 @router.post("", status_code=status.HTTP_201_CREATED)
 def create_study(body: StudyCreate, session: SessionDep) -> StudyPublic:
     """Queue every run of a design. The whole design, every condition's config included,
@@ -113,7 +103,7 @@ def create_study(body: StudyCreate, session: SessionDep) -> StudyPublic:
         stack=current_without_mujoco().as_dict(),
     )
     session.commit()
-    return _public(study_progress(session, _study_or_404(session, study_id)))
+    return _public(study_progress(session, study_or_404(session, study_id)))
 
 
 @router.get("")
@@ -125,13 +115,13 @@ def list_studies(session: SessionDep) -> list[StudyPublic]:
 @router.get("/{study_id}", responses=NO_STUDY)
 def get_study(study_id: StudyId, session: SessionDep) -> StudyPublic:
     """The study's design and each condition's runs, progress and the time left."""
-    return _public(study_progress(session, _study_or_404(session, study_id)))
+    return _public(study_progress(session, study_or_404(session, study_id)))
 
 
 @router.post("/{study_id}/cancel", responses=NO_STUDY)
 def cancel_study(study_id: StudyId, session: SessionDep) -> StudyPublic:
     """Cancel every run of the study that has not ended (their coordinators stop)."""
-    study = _study_or_404(session, study_id)
+    study = study_or_404(session, study_id)
     db.cancel_study(session, study.id)
     session.commit()
     return _public(study_progress(session, study))
@@ -152,4 +142,4 @@ def study_curves(
     seeds make, Holm-corrected): the dashboard's study view, the report's numbers."""
     from robofarm.analysis.live import study_curves as curves
 
-    return curves(session, _study_or_404(session, study_id), spread=band)
+    return curves(session, study_or_404(session, study_id), spread=band)
