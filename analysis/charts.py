@@ -14,6 +14,7 @@ The API imports this module inside its chart routes only: matplotlib is not load
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, Final
@@ -51,6 +52,11 @@ STUDY_CHARTS: Final = (
 """A study's charts (``/studies/{id}/charts/{name}.svg``): ``analysis.live``'s curves."""
 
 FITNESS: Final = "fitness (m forward)"
+
+_DRAWING: Final = threading.Lock()
+"""One chart drawn at a time: the API's routes run in threads, and ``figure_bytes`` sets
+matplotlib's global rc parameters (the SVG's hash salt) for its call, so two charts drawn
+at once could each end the other's setting and write random ids, breaking byte-identity."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -101,14 +107,15 @@ def _band(series: Series) -> Band:
 def chart_svg(series: Sequence[Series], *, title: str, x_label: str, y_label: str) -> bytes:
     """``series`` drawn by ``figures.line_chart`` as an SVG file, byte-identical for the
     same points (``plots.figure_bytes``)."""
-    figure = line_chart(
-        [_band(s) for s in series],
-        title=title,
-        x_label=x_label,
-        y_label=y_label,
-        gids=[s.gid for s in series],
-    )
-    return figure_bytes(figure, "svg")
+    with _DRAWING:
+        figure = line_chart(
+            [_band(s) for s in series],
+            title=title,
+            x_label=x_label,
+            y_label=y_label,
+            gids=[s.gid for s in series],
+        )
+        return figure_bytes(figure, "svg")
 
 
 def run_chart(name: str, stats: Sequence[db.GenerationStatsRow]) -> bytes:
