@@ -20,7 +20,6 @@ ASSETS = {
     "dashboard.css": "text/css; charset=utf-8",
     "dashboard.js": "text/javascript; charset=utf-8",
     "robot.js": "text/javascript; charset=utf-8",
-    "charts.js": "text/javascript; charset=utf-8",
     "util.js": "text/javascript; charset=utf-8",
     "media.js": "text/javascript; charset=utf-8",
 }

@@ -1,11 +1,11 @@
-// robofarm dashboard. It reads only the JSON API of the server that served it (relative
-// URLs, so it works behind a path prefix too) and draws its charts as inline SVG, so that
-// it needs no build step and nothing from the internet. The page's modules: this one
-// (runs, the selected run, refreshing, launching), robot.js (the robot panel), charts.js
-// (SVG line charts) and util.js (the API call, element builders, formats).
+// robofarm dashboard. It reads only the API of the server that served it (relative URLs,
+// so it works behind a path prefix too), and shows the charts the server draws with
+// matplotlib (SVG) instead of drawing any itself, so that it needs no build step and
+// nothing from the internet. The page's modules: this one (runs, the selected run,
+// refreshing, launching), robot.js (the robot panel), media.js (the server's charts and
+// pictures) and util.js (the API call, element builders, formats).
 
-import { lineChart } from "./charts.js";
-import { drawStrip, thumbnail } from "./media.js";
+import { drawStrip, showChart, thumbnail } from "./media.js";
 import { hideRobot, onRobotChange, showRobot, shownRobot } from "./robot.js";
 import { $, api, ApiError, el, int, jsonDownload, metres } from "./util.js";
 
@@ -24,32 +24,13 @@ function refreshSeconds() {
 
 // ---- charts ---------------------------------------------------------------------------
 
-function drawCharts(gens) {
-  const fitness = (x) => ({
-    series: [
-      { key: "best", label: "best", points: gens.map((g) => [x(g), g.best]) },
-      { key: "mean", label: "mean", points: gens.map((g) => [x(g), g.mean]) },
-      { key: "best_so_far", label: "best so far", dots: false,
-        points: gens.map((g) => [x(g), g.best_so_far]) },
-    ],
-    band: gens.map((g) => [x(g), g.mean - g.std, g.mean + g.std]),
-    yLabel: "fitness (m forward)",
-    unit: " m",
-  });
-  lineChart($("chart-fitness-generations"),
-    { ...fitness((g) => g.generation), xLabel: "generation", integerX: true });
-  lineChart($("chart-fitness-evaluations"),
-    { ...fitness((g) => g.evaluations), xLabel: "function evaluations", integerX: true });
-  // Two measures of the same populations: zss (Zhang-Shasha, unit costs) and the paper's
-  // top-down distance, which its figures report; generations recorded before the paper's
-  // was stored have only the first.
-  const measure = (key, label) => ({ key, label,
-    points: gens.filter((g) => g[key] !== null).map((g) => [g.generation, g[key]]) });
-  lineChart($("chart-diversity"), {
-    series: [measure("diversity", "tree edit distance (zss)"),
-      measure("diversity_paper", "paper's top-down TED")],
-    xLabel: "generation", yLabel: "mean pairwise TED", integerX: true,
-  });
+const RUN_CHARTS = ["fitness-generations", "fitness-evaluations", "diversity"];
+
+/** The run's charts fetched again: called when its poll sees a new generation. */
+function drawCharts(id) {
+  for (const name of RUN_CHARTS) {
+    showChart($(`chart-${name}`), `runs/${id}/charts/${name}.svg`).catch(showError);
+  }
 }
 
 // ---- runs table and the selected run --------------------------------------------------
@@ -181,7 +162,7 @@ async function renderDetail() {
     [api(`runs/${id}/generations`), api(`runs/${id}/best?limit=${BEST_LIMIT}`)]);
   if (state.selected !== id) return; // another run was selected meanwhile
   state.detailKey = key;
-  drawCharts(gens);
+  drawCharts(id);
   renderBest(id, best);
   drawStrip(id, (robotId) => showRobot(id, robotId)).catch(showError);
   $("detail").dataset.generations = gens.length;
@@ -203,28 +184,18 @@ function select(id) {
 
 // ---- studies: each condition's mean and spread, live -----------------------------------
 
-const studyView = { id: null };
+const studyView = { id: null, drawn: null };
+const STUDY_CHARTS = ["fitness-generation", "fitness-evaluations", "diversity-generation",
+  "diversity-evaluations"];
 
 function drawStudy(curves) {
-  const panels = [["fitness", "best_so_far"], ["diversity", "diversity_paper"]];
-  for (const [name, metric] of panels) {
-    for (const axis of ["generation", "evaluations"]) {
-      const drawn = curves.conditions.map((c, i) => ({ c, key: `c${i % 4}` }))
-        .filter(({ c }) => c.curves);
-      const points = (curve, pick) => curve.x.map((x, j) => [x, pick(j)])
-        .filter((p) => p.slice(1).every((v) => v !== null));
-      const series = drawn.map(({ c, key }) => {
-        const curve = c.curves[metric][axis];
-        return { key, label: c.label, dots: false, points: points(curve, (j) => curve.mean[j]) };
-      });
-      const bands = drawn.map(({ c, key }) => {
-        const curve = c.curves[metric][axis];
-        return { key, points: curve.x.map((x, j) => [x, curve.low[j], curve.high[j]])
-          .filter((p) => p[1] !== null && p[2] !== null) };
-      });
-      lineChart($(`study-${name}-${axis}`), { series, bands, fromZero: true, integerX: true,
-        xLabel: axis === "generation" ? "generation" : "function evaluations",
-        yLabel: metric === "best_so_far" ? "best so far (m)" : "mean TED (paper)" });
+  // The charts only when the curves changed: each is drawn by the server, not for free.
+  const key = JSON.stringify(curves);
+  if (key !== studyView.drawn) {
+    studyView.drawn = key;
+    for (const name of STUDY_CHARTS) {
+      showChart($(`study-${name}`), `studies/${curves.id}/charts/${name}.svg?band=${curves.spread}`)
+        .catch(showError);
     }
   }
   $("study-conditions").replaceChildren(...curves.conditions.map((c) => el("tr",

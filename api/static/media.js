@@ -1,5 +1,5 @@
-// Pictures of robots: the best robots' thumbnails, the strip of each generation's best
-// robot, and the robot panel's gait video. The server draws each once and caches it;
+// Pictures: the charts the server draws (matplotlib's SVG), and of robots: the best robots'
+// thumbnails, the strip of each generation's best robot, and the robot panel's gait video. The server draws each once and caches it;
 // where it cannot draw (no OpenGL there), its reason takes the picture's place, so a
 // robot that cannot be drawn never breaks the page. Each is fetched through api(), with
 // the token when the server needs one (an <img> or <video> cannot send it: with
@@ -44,6 +44,33 @@ async function loadStill(img, url) {
   } catch (error) {
     explain(img, error.message);
   }
+}
+
+const chartRequests = new WeakMap(); // <img> -> the number of its latest request
+
+/**
+ * Show the server's chart at `url` (SVG drawn by matplotlib, never by this page) in the
+ * <img> `img`, fetched through api() with the token like every picture. It is shown as a
+ * data: URL, which needs no revoking and which a test can read back; the chart on show
+ * stays until the new one has arrived, so a refresh does not flicker, and an answer to an
+ * older request that arrives last is dropped. Where the server answers with an error, its
+ * reason becomes the picture's text.
+ */
+export async function showChart(img, url) {
+  const request = (chartRequests.get(img) ?? 0) + 1;
+  chartRequests.set(img, request);
+  const response = await api(url, { raw: true });
+  const text = response.status === 200 ? await response.text() : await detailOf(response);
+  if (chartRequests.get(img) !== request) return;
+  if (response.status !== 200) {
+    img.removeAttribute("src");
+    img.alt = text;
+    img.dataset.state = "error";
+    return;
+  }
+  img.src = `data:image/svg+xml;charset=utf-8,${encodeURIComponent(text)}`;
+  img.dataset.state = "drawn";
+  img.dataset.chart = url;
 }
 
 const nearby = typeof IntersectionObserver === "function"

@@ -2,11 +2,9 @@
 // from an ancestor in its lineage), with its lineage and learning curve as charts, the
 // generations it survived, and its genome and MJCF to download.
 
-import { lineChart } from "./charts.js";
-import { showGait, stopGait } from "./media.js";
+import { showChart, showGait, stopGait } from "./media.js";
 import { $, api, el, int, jsonDownload, metres } from "./util.js";
 
-const FITNESS = "fitness (m forward)";
 const shown = { run: null, id: null, token: 0, changed: () => {} };
 
 /** `callback()` runs whenever another robot is shown or the panel closes. */
@@ -87,30 +85,12 @@ function facts(robot, samples) {
   ].filter(([, v]) => v !== null && v !== undefined);
 }
 
-function drawLineage(robot) {
-  // Oldest first, the robot itself last: fitness against the generation each was born in.
-  const line = [...robot.lineage].reverse()
-    .concat([{ robot_id: robot.robot_id, generation: robot.generation, fitness: robot.fitness }])
-    .filter((a) => a.fitness !== null);
-  lineChart($("chart-lineage"), {
-    series: [{ key: "lineage", label: "ancestors", points: line.map((a) => [a.generation, a.fitness]),
-      titles: line.map((a) => `robot ${a.robot_id}, born in generation ${a.generation}: ` +
-        `${metres(a.fitness)} m`),
-      highlight: robot.fitness === null ? undefined : line.length - 1 }],
-    xLabel: "generation born", yLabel: FITNESS, integerX: true, unit: " m",
-    empty: "no fitness yet", highlightLabel: `robot ${robot.robot_id}`,
-  });
-}
-
-function drawLearning(samples) {
-  lineChart($("chart-learning"), {
-    series: [
-      { key: "sample", label: "sample", points: samples.map((s) => [s.idx, s.fitness]) },
-      { key: "best_so_far", label: "best so far", dots: false,
-        points: samples.map((s) => [s.idx, s.best_so_far]) },
-    ],
-    xLabel: "sample", yLabel: FITNESS, integerX: true, unit: " m", empty: "no sample yet",
-  });
+/** The lineage's fitness by generation and the learning curve, drawn by the server. */
+function drawCharts(run, robot) {
+  for (const name of ["lineage", "learning"]) {
+    showChart($(`chart-${name}`), `runs/${run}/robots/${robot.robot_id}/charts/${name}.svg`)
+      .catch((error) => { $("robot-message").textContent = error.message; });
+  }
 }
 
 /** Each ancestor as a button that opens its own panel, nearest first. */
@@ -142,8 +122,7 @@ function render(run, robot, samples) {
   $("robot-title").textContent = `Robot ${robot.robot_id} of run ${run}`;
   $("robot-facts").replaceChildren(...facts(robot, samples).map(([k, v]) =>
     el("div", {}, el("dt", {}, k), el("dd", { "data-fact": k }, String(v)))));
-  drawLineage(robot);
-  drawLearning(samples);
+  drawCharts(run, robot);
   $("robot-lineage").replaceChildren(...lineagePath(run, robot));
   $("robot-survived").textContent = survival(robot);
   $("robot-survived").dataset.generations = robot.survived.join(",");

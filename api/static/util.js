@@ -91,9 +91,3 @@ export function jsonDownload(value, file, attrs, label) {
 
 export const int = (n) => Number(n).toLocaleString("en-US");
 export const metres = (v) => (v === null || v === undefined ? "–" : v.toFixed(3));
-export const short = (v) => {
-  const a = Math.abs(v);
-  if (a >= 1e6) return `${+(v / 1e6).toPrecision(3)}M`;
-  if (a >= 1e4) return `${+(v / 1e3).toPrecision(3)}k`;
-  return String(+v.toPrecision(4));
-};

@@ -3,6 +3,7 @@ database's sessions for checking what the API says against ``db``, and run helpe
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterator
 from typing import Any
 
@@ -49,3 +50,9 @@ def drive_all(sessions: db.SessionFactory) -> int:
 def run_count(sessions: db.SessionFactory) -> int:
     with sessions() as session:
         return len(db.list_runs(session))
+
+
+def series_drawn(svg: str) -> set[str]:
+    """The series a chart of the API draws: the ids of its groups that hold a line or a
+    marker (matplotlib writes an empty group for a series without a point)."""
+    return set(re.findall(r'<g id="([\w-]+)">\s*<path', svg)) - {"patch_1", "figure_1"}

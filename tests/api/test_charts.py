@@ -4,7 +4,6 @@ without matplotlib, which only a chart's request loads."""
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 from collections.abc import Iterator
@@ -18,7 +17,7 @@ from robofarm import db
 from robofarm.analysis import charts
 from robofarm.api import create_app
 from robofarm.api.chart_schemas import RobotChart, RunChart, StudyChart
-from tests.api.conftest import drive_all, launch
+from tests.api.conftest import drive_all, launch, series_drawn
 from tests.conftest import TINY
 
 
@@ -61,11 +60,6 @@ def _svg(client: TestClient, path: str) -> str:
     return response.text
 
 
-def _drawn(svg: str) -> set[str]:
-    """The ids of the series groups that hold a drawn line (a path)."""
-    return set(re.findall(r'<g id="([\w-]+)">\s*<path', svg)) - {"patch_1", "figure_1"}
-
-
 def test_the_names_are_analysis_charts_names() -> None:
     assert tuple(RunChart) == charts.RUN_CHARTS
     assert tuple(RobotChart) == charts.ROBOT_CHARTS
@@ -79,33 +73,33 @@ def test_a_runs_charts_draw_each_series_with_its_axis_labels(served: Served) -> 
         ("fitness-evaluations", "function evaluations"),
     ):
         svg = _svg(served.client, f"{base}/{name}.svg")
-        assert {"best", "mean", "best_so_far"} <= _drawn(svg), name
+        assert {"best", "mean", "best_so_far"} <= series_drawn(svg), name
         assert f">{x_label}<" in svg and ">fitness (m forward)<" in svg, name
     svg = _svg(served.client, f"{base}/diversity.svg")
-    assert {"diversity", "diversity_paper"} <= _drawn(svg)
+    assert {"diversity", "diversity_paper"} <= series_drawn(svg)
     assert ">generation<" in svg and ">mean pairwise TED<" in svg
 
 
 def test_a_run_without_a_generation_says_so(served: Served) -> None:
     svg = _svg(served.client, f"/runs/{served.queued_id}/charts/fitness-generations.svg")
-    assert "no data yet" in svg and not {"best", "mean"} & _drawn(svg)
+    assert "no data yet" in svg and not {"best", "mean"} & series_drawn(svg)
 
 
 def test_a_robots_charts_draw_its_lineage_and_learning_curve(served: Served) -> None:
     best = served.client.get(f"/runs/{served.run_id}/best", params={"limit": 1}).json()[0]
     base = f"/runs/{served.run_id}/robots/{best['robot_id']}/charts"
     lineage = _svg(served.client, f"{base}/lineage.svg")
-    assert {"lineage", "robot"} <= _drawn(lineage)
+    assert {"lineage", "robot"} <= series_drawn(lineage)
     assert ">generation born<" in lineage and f"robot {best['robot_id']}" in lineage
     learning = _svg(served.client, f"{base}/learning.svg")
-    assert {"sample", "best_so_far"} <= _drawn(learning) and ">sample<" in learning
+    assert {"sample", "best_so_far"} <= series_drawn(learning) and ">sample<" in learning
 
 
 def test_a_studys_charts_draw_each_condition_and_its_spread(served: Served) -> None:
     base = f"/studies/{served.study_id}/charts"
     for name in charts.STUDY_CHARTS:
         svg = _svg(served.client, f"{base}/{name}.svg")
-        assert {"series-0", "series-1"} <= _drawn(svg), name
+        assert {"series-0", "series-1"} <= series_drawn(svg), name
         assert "learning_budget=2" in svg and "learning_budget=1" in svg, name
     std = _svg(served.client, f"{base}/fitness-generation.svg")
     ci = _svg(served.client, f"{base}/fitness-generation.svg?band=ci")

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+from urllib.parse import unquote
 
 import httpx
 import mujoco
@@ -27,7 +28,7 @@ from robofarm.api import create_app
 from robofarm.api.media import MediaStore
 from robofarm.api.routes.page import ASSETS
 from robofarm.worker.render import RenderError, View
-from tests.api.conftest import drive_all, launch
+from tests.api.conftest import drive_all, launch, series_drawn
 from tests.conftest import TINY
 
 if TYPE_CHECKING:
@@ -132,6 +133,11 @@ class Live:
     def post(self, path: str, body: dict[str, Any] | None = None) -> httpx.Response:
         return httpx.post(f"{self.base}{path}", json=body, timeout=10)
 
+    def text(self, path: str) -> str:
+        response = httpx.get(f"{self.base}{path}", timeout=60)  # a chart is drawn on asking
+        response.raise_for_status()
+        return response.text
+
 
 @pytest.fixture(scope="module")
 def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
@@ -232,12 +238,29 @@ def _row(page: Page, run_id: int) -> Any:
     return page.locator(f'[data-testid="run-row"][data-run-id="{run_id}"]')
 
 
-def _points(page: Page, chart: str, series: str) -> list[tuple[float, float]]:
-    raw = page.locator(f'[data-testid="{chart}"] polyline[data-series="{series}"]').get_attribute(
-        "points"
+_SVG_URL = "data:image/svg+xml;charset=utf-8,"
+
+
+def _chart(page: Page, chart: str, *, drawing: str | None = None) -> str:
+    """The SVG text of the server's chart shown in ``<img data-testid=chart>`` once it has
+    arrived (from the URL ending in ``drawing``, when given); the page draws none itself."""
+    from playwright.sync_api import expect
+
+    img = page.get_by_test_id(chart)
+    # The server draws it on asking (the first chart also imports matplotlib): time given.
+    expect(img).to_have_attribute("data-state", "drawn", timeout=60_000)
+    if drawing is not None:
+        expect(img).to_have_attribute(
+            "data-chart", re.compile(re.escape(drawing) + "$"), timeout=60_000
+        )
+    page.wait_for_function(
+        "(id) => { const img = document.querySelector(`[data-testid=${id}]`);"
+        " return img.complete && img.naturalWidth > 0; }",
+        arg=chart,
     )
-    assert raw is not None, (chart, series)
-    return [(float(x), float(y)) for x, y in (p.split(",") for p in raw.split())]
+    src = img.get_attribute("src")
+    assert src is not None and src.startswith(_SVG_URL), (chart, src and src[:40])
+    return unquote(src[len(_SVG_URL) :])
 
 
 def _select(page: Page, run_id: int) -> None:
@@ -269,31 +292,23 @@ def test_a_finished_run_shows_its_curves_and_best_genomes(
     generations = live.get(f"/runs/{live.run_id}/generations")
     with live.sessions() as session:
         assert len(generations) == len(db.generation_stats(session, live.run_id)) == 3
-    for chart in ("chart-fitness-generations", "chart-fitness-evaluations"):
-        best, mean = _points(page, chart, "best"), _points(page, chart, "mean")
-        so_far = _points(page, chart, "best_so_far")
-        assert len(best) == len(mean) == len(so_far) == len(generations), chart
-        assert [x for x, _ in best] == sorted({x for x, _ in best}), chart  # left to right
-        for (_, y_best), (_, y_mean) in zip(best, mean, strict=True):
-            assert y_best <= y_mean + 1e-6, chart  # best is never below mean (SVG y grows down)
-        figure = page.get_by_test_id(chart)
-        assert figure.locator('[data-tick="x"]').count() >= 2, chart
-        assert figure.locator('[data-tick="y"]').count() >= 2, chart
-        expect(figure.get_by_test_id("y-label")).to_have_text("fitness (m forward)")
-        expect(figure.get_by_test_id("legend")).to_contain_text("best")
-        expect(figure.get_by_test_id("legend")).to_contain_text("mean")
-    expect(page.get_by_test_id("chart-fitness-generations").get_by_test_id("x-label")).to_have_text(
-        "generation"
-    )
-    expect(page.get_by_test_id("chart-fitness-evaluations").get_by_test_id("x-label")).to_have_text(
-        "function evaluations"
-    )
-    for key in ("diversity", "diversity_paper"):  # both measures, one line each
-        points = _points(page, "chart-diversity", key)
-        assert len(points) == len([g for g in generations if g[key] is not None]) == 3, key
-    legend = page.get_by_test_id("chart-diversity").get_by_test_id("legend")
-    expect(legend).to_contain_text("tree edit distance (zss)")
-    expect(legend).to_contain_text("paper's top-down TED")
+    # Drawn by the server (matplotlib): each series a group named after it, text kept text.
+    for chart, x_label in (
+        ("chart-fitness-generations", "generation"),
+        ("chart-fitness-evaluations", "function evaluations"),
+    ):
+        svg = _chart(page, chart)
+        assert {"best", "mean", "best_so_far"} <= series_drawn(svg), chart
+        assert svg == live.text(f"/runs/{live.run_id}/charts/{chart[len('chart-') :]}.svg")
+        for text in (x_label, "fitness (m forward)", "best", "mean (± std shaded)", "best so far"):
+            assert f">{text}<" in svg, (chart, text)
+    svg = _chart(page, "chart-diversity")
+    assert {"diversity", "diversity_paper"} <= series_drawn(svg)  # both measures, one line each
+    assert len([g for g in generations if g["diversity_paper"] is not None]) == 3
+    for text in ("generation", "mean pairwise TED", "tree edit distance (zss)"):
+        assert f">{text}<" in svg, text
+    assert "top-down TED" in svg
+    assert page.locator("polyline, [data-series]").count() == 0  # nothing drawn by hand
     progress = live.get(f"/runs/{live.run_id}")
     expect(page.locator('[data-fact="diversity"]')).to_have_text(
         f"zss {progress['diversity']:.2f}, paper {progress['diversity_paper']:.2f} (gen 2)"
@@ -366,25 +381,19 @@ def test_a_best_robot_opens_its_lineage_learning_curve_and_mjcf(
     row = page.locator(f'[data-testid="best-row"][data-robot-id="{robot_id}"]')
     expect(row).to_have_attribute("aria-selected", "true")
 
-    lineage = _points(page, "chart-lineage", "lineage")
-    assert len(lineage) == len(chosen["lineage"]) + 1  # the ancestors and the robot itself
-    assert [x for x, _ in lineage] == sorted(x for x, _ in lineage)  # oldest on the left
-    highlight = page.get_by_test_id("chart-lineage").get_by_test_id("highlight")
-    expect(highlight).to_have_count(1)
-    assert float(highlight.get_attribute("cx") or "nan") == lineage[-1][0]  # the robot, last
-    expect(page.get_by_test_id("chart-lineage").get_by_test_id("x-label")).to_have_text(
-        "generation born"
-    )
+    base = f"runs/{live.run_id}/robots/{robot_id}/charts"
+    lineage = _chart(page, "chart-lineage", drawing=f"{base}/lineage.svg")
+    assert {"lineage", "robot"} <= series_drawn(lineage)  # the ancestors, and it marked
+    assert ">generation born<" in lineage and f">robot {robot_id}<" in lineage
     ancestors = [str(a["robot_id"]) for a in chosen["lineage"]]
     links = page.get_by_test_id("lineage-link")
     expect(links).to_have_count(len(ancestors))
     assert [links.nth(i).get_attribute("data-robot-id") for i in range(len(ancestors))] == ancestors
 
-    curve = _points(page, "chart-learning", "sample")
-    so_far = _points(page, "chart-learning", "best_so_far")
-    assert len(curve) == len(so_far) == len(samples) == chosen["evaluations"]
-    assert all(y_best <= y + 1e-6 for (_, y), (_, y_best) in zip(curve, so_far, strict=True))
-    expect(page.get_by_test_id("chart-learning").get_by_test_id("x-label")).to_have_text("sample")
+    learning = _chart(page, "chart-learning", drawing=f"{base}/learning.svg")
+    assert {"sample", "best_so_far"} <= series_drawn(learning)
+    assert ">sample<" in learning
+    assert len(samples) == chosen["evaluations"]
 
     survived = page.get_by_test_id("robot-survived")
     expect(survived).to_have_attribute(
@@ -422,7 +431,10 @@ def test_a_best_robot_opens_its_lineage_learning_curve_and_mjcf(
     page.get_by_test_id("lineage-link").first.click()
     _panel(page, parent)
     parent_detail = live.get(f"/runs/{live.run_id}/robots/{parent}")
-    assert len(_points(page, "chart-lineage", "lineage")) == len(parent_detail["lineage"]) + 1
+    parent_base = f"runs/{live.run_id}/robots/{parent}/charts"
+    svg = _chart(page, "chart-lineage", drawing=f"{parent_base}/lineage.svg")
+    assert f">robot {parent}<" in svg and "lineage" in series_drawn(svg)
+    assert parent_detail["lineage"] == chosen["lineage"][1:]
     expect(row).to_have_attribute("aria-selected", "false")
 
     page.get_by_test_id("robot-close").click()
@@ -513,7 +525,7 @@ def test_it_refreshes_itself_and_keeps_the_selection(live: Live, watched: Watche
         expect(_row(page, live.run_id)).to_have_attribute("aria-selected", "true")
         expect(_row(page, other)).to_have_attribute("aria-selected", "false")
         expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {live.run_id}")
-        assert len(_points(page, "chart-diversity", "diversity")) == 3
+        assert {"diversity", "diversity_paper"} <= series_drawn(_chart(page, "chart-diversity"))
 
         page.reload()  # the selection is in the URL: a reload keeps it too
         expect(page.get_by_test_id("detail-title")).to_have_text(f"Run {live.run_id}")
@@ -636,6 +648,38 @@ def test_a_server_that_cannot_draw_shows_why_in_the_pictures_place(
 
 
 @pytest.mark.browser
+def test_the_charts_are_drawn_again_when_a_generation_is_written(
+    live: Live, watched: Watched
+) -> None:
+    """The page asks the server for a run's charts again when its poll sees new
+    generations: a queued run's chart says it has no data, the same chart after the run
+    was driven draws its series."""
+    from playwright.sync_api import expect
+
+    created = live.post(
+        "/runs",
+        {"preset": "quick", "overrides": {**TINY, "generations": 1}, "seed": 5, "name": "growing"},
+    )
+    assert created.status_code == 201, created.text
+    run_id = created.json()["id"]
+    page = watched.page
+    page.goto(f"{live.base}/?refresh=1")
+    _select(page, run_id)
+    img = page.get_by_test_id("chart-fitness-generations")
+    empty = _chart(page, "chart-fitness-generations")
+    assert "no data yet" in empty and not {"best", "mean"} & series_drawn(empty)
+    before = img.get_attribute("src") or ""
+    assert drive_all(live.sessions) == 1
+    expect(img).not_to_have_attribute("src", before, timeout=60_000)
+    expect(page.get_by_test_id("detail")).to_have_attribute("data-generations", "2")
+    svg = _chart(page, "chart-fitness-generations")
+    assert {"best", "mean", "best_so_far"} <= series_drawn(svg)
+    assert svg == live.text(f"/runs/{run_id}/charts/fitness-generations.svg")
+    assert {"diversity", "diversity_paper"} <= series_drawn(_chart(page, "chart-diversity"))
+    watched.check()
+
+
+@pytest.mark.browser
 def test_a_studys_runs_show_their_condition_and_seed(live: Live, watched: Watched) -> None:
     from playwright.sync_api import expect
 
@@ -685,19 +729,23 @@ def test_a_studys_view_draws_each_conditions_mean_and_spread(live: Live, watched
     page.locator(f'[data-testid="study-button"][data-study-id="{study["id"]}"]').click()
     view = page.get_by_test_id("study")
     expect(view).to_have_attribute("data-study-id", str(study["id"]))
-    chart = page.get_by_test_id("study-fitness-generation")
-    expect(chart.locator("polyline[data-series]")).to_have_count(2)
-    expect(chart.locator("polygon[data-band]")).to_have_count(2)
-    for name in ("fitness-evaluations", "diversity-generation", "diversity-evaluations"):
-        expect(page.get_by_test_id(f"study-{name}").locator("polyline[data-series]")).to_have_count(
-            2
-        )
+    base = f"studies/{study['id']}/charts"
+    for name in (
+        "fitness-generation",
+        "fitness-evaluations",
+        "diversity-generation",
+        "diversity-evaluations",
+    ):
+        svg = _chart(page, f"study-{name}", drawing=f"{base}/{name}.svg?band=std")
+        assert {"series-0", "series-1"} <= series_drawn(svg), name  # each condition's line
+        assert ">learning_budget=2<" in svg and ">learning_budget=1<" in svg, name
     expect(page.get_by_test_id("study-condition")).to_have_count(2)
     expect(page.get_by_test_id("study-test")).to_have_count(1)
-    std = chart.locator('polygon[data-band="c0"]').get_attribute("points")
+    std = _chart(page, "study-fitness-generation")
     page.get_by_test_id("study-band").select_option("ci")
     expect(view).to_have_attribute("data-band", "ci")
-    assert chart.locator('polygon[data-band="c0"]').get_attribute("points") != std
+    ci = _chart(page, "study-fitness-generation", drawing=f"{base}/fitness-generation.svg?band=ci")
+    assert ci != std and "95 % CI" in ci  # the spread drawn again, as a confidence interval
     run_id = study["conditions"][1]["runs"][0]["id"]
     page.locator(f'[data-testid="study-run"][data-run-id="{run_id}"]').click()
     expect(page.get_by_test_id("detail-title")).to_contain_text(f"Run {run_id}")
@@ -922,6 +970,11 @@ def test_a_guarded_server_shows_the_robots_pictures_and_plays_the_gait(
             timeout=120_000,
         )
         expect(page.get_by_test_id("media-message")).to_have_count(0)
+        # The charts too are fetched with the token (an <img> pointed at them would get a 401).
+        assert (
+            httpx.get(f"{guarded_base}/runs/{live.run_id}/charts/diversity.svg").status_code == 401
+        )
+        assert "diversity" in series_drawn(_chart(page, "chart-diversity"))
         thumb = page.get_by_test_id("best-thumb").first.get_attribute("src")
         assert _revoked(page, thumb)  # decoded: its object URL is let go of at once
 
