@@ -672,9 +672,14 @@ def test_the_charts_are_drawn_again_when_a_generation_is_written(
     assert drive_all(live.sessions) == 1
     expect(img).not_to_have_attribute("src", before, timeout=60_000)
     expect(page.get_by_test_id("detail")).to_have_attribute("data-generations", "2")
-    svg = _chart(page, "chart-fitness-generations")
+    # A poll may have caught the run between its generations and fetched that chart first:
+    # wait for the chart of the finished run, which the API gives now.
+    final = live.text(f"/runs/{run_id}/charts/fitness-generations.svg")
+    deadline = time.monotonic() + 60
+    while (svg := _chart(page, "chart-fitness-generations")) != final:
+        assert time.monotonic() < deadline, "the page never showed the finished run's chart"
+        page.wait_for_timeout(250)
     assert {"best", "mean", "best_so_far"} <= series_drawn(svg)
-    assert svg == live.text(f"/runs/{run_id}/charts/fitness-generations.svg")
     assert {"diversity", "diversity_paper"} <= series_drawn(_chart(page, "chart-diversity"))
     watched.check()
 
