@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final, Literal
 
 from scipy import stats as scipy_stats
@@ -49,6 +49,7 @@ __all__ = [
     "claim_verdict",
     "reproduce",
     "test_verdict",
+    "verdict_counts",
 ]
 
 Verdict = Literal["reproduced", "not reproduced", "inconclusive", "not run"]
@@ -274,16 +275,15 @@ def reproduce(
             if (claim.number, index) in adjusted:
                 p_holm = adjusted[(claim.number, index)]
                 verdict = test_verdict(test.expect, result.p, p_holm, result.a12)
-                result = TestResult(
-                    test=test,
-                    at=result.at,
-                    first=result.first,
-                    second=result.second,
-                    p=result.p,
-                    p_holm=p_holm,
-                    a12=result.a12,
-                    verdict=verdict,
-                )
+                result = replace(result, p_holm=p_holm, verdict=verdict)
             tests.append(result)
         results.append(ClaimResult(claim=claim, tests=tuple(tests)))
     return tuple(results)
+
+
+def verdict_counts(results: Sequence[ClaimResult]) -> dict[str, int]:
+    """How many claims got each verdict, verdicts in alphabetical order."""
+    counts: dict[str, int] = {}
+    for result in results:
+        counts[result.verdict] = counts.get(result.verdict, 0) + 1
+    return dict(sorted(counts.items()))

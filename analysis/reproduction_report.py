@@ -23,7 +23,7 @@ from robofarm.analysis.load import RunData, load_dataset
 from robofarm.analysis.plots import figure_bytes, paper_figure, readable_label
 from robofarm.analysis.posthoc import ConditionPosthoc, posthoc_table, table1_markdown
 from robofarm.analysis.report import read_budget, read_posthoc, read_stacks, write_whole
-from robofarm.analysis.reproduction import reproduce
+from robofarm.analysis.reproduction import reproduce, verdict_counts
 from robofarm.analysis.reproduction_text import FIGURE_FILES, reproduction_markdown
 
 __all__ = ["REPRODUCTION_FILE", "WrittenReproduction", "build_reproduction", "write_reproduction"]
@@ -116,10 +116,7 @@ def build_reproduction(
         files[FIGURE_FILES["posthoc"]] = figure_bytes(posthoc_figure(table), "png")
     if budget is not None:
         files[FIGURE_FILES["budget"]] = figure_bytes(budget_figure(budget), "png")
-    counts: dict[str, int] = {}
-    for result in results:
-        counts[result.verdict] = counts.get(result.verdict, 0) + 1
-    return files, counts
+    return files, verdict_counts(results)
 
 
 def write_reproduction(

@@ -24,6 +24,7 @@ from robofarm.analysis.reproduction import (
     ClaimResult,
     TestResult,
     arm_of,
+    verdict_counts,
 )
 from robofarm.worker.stack import UNKNOWN, describe
 
@@ -163,12 +164,8 @@ def _scale(runs: Sequence[RunData], posthoc: Mapping[int, PosthocRun]) -> list[s
         lines.append(
             f"| last generation, {words} | {paper:,} | {', '.join(str(e) for e in ends) or 'n/a'} |"
         )
-    arms: dict[str, int] = {}
-    for run in runs:
-        arms[arm_of(run).label] = arms.get(arm_of(run).label, 0) + 1
-    lines.append(
-        f"| runs per condition | 12 | {', '.join(sorted({str(n) for n in arms.values()}))} |"
-    )
+    per_condition = sorted({str(n) for n in _arm_counts(runs).values()})
+    lines.append(f"| runs per condition | 12 | {', '.join(per_condition)} |")
     samples = sorted({found.samples for found in posthoc.values()})
     lines.append(
         f"| post-hoc samples a robot | 500 | {', '.join(str(s) for s in samples) or 'not run'} |"
@@ -191,11 +188,15 @@ def _physics(runs: Sequence[RunData], stacks: Mapping[int, Mapping[str, Any] | N
     return lines
 
 
-def _per_condition(runs: Sequence[RunData]) -> int:
+def _arm_counts(runs: Sequence[RunData]) -> dict[str, int]:
     counts: dict[str, int] = {}
     for run in runs:
         counts[arm_of(run).label] = counts.get(arm_of(run).label, 0) + 1
-    return min(counts.values())
+    return counts
+
+
+def _per_condition(runs: Sequence[RunData]) -> int:
+    return min(_arm_counts(runs).values())
 
 
 def _floor(runs: Sequence[RunData], tested: int) -> float:
@@ -218,10 +219,7 @@ def reproduction_markdown(
     table1: str,
 ) -> str:
     """The whole file."""
-    counts: dict[str, int] = {}
-    for result in results:
-        counts[result.verdict] = counts.get(result.verdict, 0) + 1
-    tally = ", ".join(f"{n} {verdict}" for verdict, n in sorted(counts.items()))
+    tally = ", ".join(f"{n} {verdict}" for verdict, n in verdict_counts(results).items())
     tested = sum(1 for r in results for t in r.tests if math.isfinite(t.p))
     lines = [
         "# The paper's findings, reproduced at a reduced scale",
