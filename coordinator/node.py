@@ -30,6 +30,8 @@ from robofarm.worker.stack import current
 TOKEN_ENV = "RAY_AUTH_TOKEN"
 TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
 READY_LINE = "Ray runtime started"
+NOT_JOINED = 3
+"""The exit code of a worker that did not join because its physics is not the work's."""
 
 
 class NodeError(ValueError):
@@ -125,6 +127,7 @@ def ray_start_argv(
     num_cpus: int | None,
     node_ip_address: str | None,
     temp_dir: str | None,
+    object_store_memory: int | None = None,
 ) -> list[str]:
     argv = [ray_executable(), "start", "--block", "--disable-usage-stats"]
     # This machine's physics, as a custom resource (a run's tasks ask for it, so Ray places
@@ -145,7 +148,47 @@ def ray_start_argv(
         argv.append(f"--node-ip-address={node_ip_address}")
     if temp_dir:
         argv.append(f"--temp-dir={temp_dir}")
+    if object_store_memory is not None:
+        argv.append(f"--object-store-memory={object_store_memory}")
     return argv
+
+
+def physics_refusal(wanted: Sequence[str]) -> str | None:
+    """None if this machine simulates one of the ``wanted`` physics fingerprints (or none is
+    asked for); else the line that names this node and its stack.
+
+    A batch job's nodes are checked as they start (``robofarm slurm``): a node installed
+    from another lock would evaluate nothing of the job's work, since its tasks ask for
+    their physics, yet it would count in the farm's CPUs and hide why the job runs slow.
+    """
+    if not wanted:
+        return None
+    here = current(native_filter=False)
+    if here.fingerprint in wanted:
+        return None
+    parts = ", ".join(f"{name} {value}" for name, value in here.physics_parts().items())
+    return (
+        f"{socket.gethostname()} simulates physics {here.fingerprint} ({parts}), not this "
+        f"job's {' or '.join(wanted)}; install robofarm on it from requirements.lock"
+    )
+
+
+def wait_for_port(address: str, timeout: float) -> bool:
+    """Whether ``HOST:PORT`` accepts a connection within ``timeout`` seconds: a worker
+    started beside its head (as a batch job's steps are) waits for the head's GCS
+    rather than let ``ray start`` give up on it."""
+    host, _, port = address.rpartition(":")
+    if not host or not port.isdigit():
+        raise NodeError(f"--address {address}: must be HOST:PORT")
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            with socket.create_connection((host, int(port)), timeout=2.0):
+                return True
+        except OSError:
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.5)
 
 
 class _Supervisor:
@@ -226,13 +269,29 @@ def run_node(
     node_ip_address: str | None,
     temp_dir: str | None,
     serve_argv: Sequence[str] | None,
+    object_store_memory: int | None = None,
+    physics: Sequence[str] = (),
     start_timeout: float = 120.0,
 ) -> int:
     """Run ``ray start --block`` (and on a head, ``robofarm serve`` once Ray is up) until
-    SIGTERM/SIGINT or until either ends; returns the exit code to leave with."""
+    SIGTERM/SIGINT or until either ends; returns the exit code to leave with.
+
+    ``physics``, where given, are the fingerprints this node's work needs: a worker of
+    other physics does not join (``NOT_JOINED``), a head of other physics starts without
+    CPUs (the farm still needs its head), each saying why in one line."""
     env = node_environment()
+    refusal = physics_refusal(physics)
+    if refusal is not None:
+        if not head:
+            sys.stderr.write(f"robofarm node: not joining: {refusal}\n")
+            return NOT_JOINED
+        sys.stderr.write(f"robofarm node: head without CPUs: {refusal}\n")
+        num_cpus = 0
     if head:
         check_port_free(port)
+    elif address and not wait_for_port(address, start_timeout):
+        sys.stderr.write(f"robofarm node: no head answers at {address} after {start_timeout:g} s\n")
+        return 1
     # The address Ray would pick, made explicit: the head's own driver (`robofarm serve`)
     # must connect under the IP its raylet registered with.
     node_ip = node_ip_address or _default_node_ip()
@@ -243,6 +302,7 @@ def run_node(
         num_cpus=num_cpus,
         node_ip_address=node_ip,
         temp_dir=temp_dir,
+        object_store_memory=object_store_memory,
     )
     supervisor = _Supervisor()
     previous = {
@@ -269,6 +329,11 @@ def run_node(
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
+
+
+def node_ip() -> str:
+    """The address other nodes reach this machine at, as Ray itself picks it."""
+    return _default_node_ip()
 
 
 def _default_node_ip() -> str:

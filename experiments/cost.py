@@ -13,10 +13,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from robofarm.coordinator.config import RunConfig
+from robofarm.db import TERMINAL_RUN_STATUSES, RunRow
 from robofarm.experiments.posthoc import cpu_hours, needs_yes
 from robofarm.worker.presets import estimated_trial_seconds
 
-__all__ = ["RunsCost", "runs_cost"]
+__all__ = ["RunsCost", "runs_cost", "runs_left_cost"]
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -61,3 +62,22 @@ def runs_cost(configs: Sequence[RunConfig]) -> RunsCost:
         evaluations += count
         seconds += count * estimated_trial_seconds(config.physics, config.duration)
     return RunsCost(runs=len(configs), evaluations=evaluations, cpu_seconds=seconds)
+
+
+def runs_left_cost(rows: Sequence[RunRow]) -> RunsCost:
+    """What is left of ``rows`` (stored runs, some under way): each unfinished run's
+    evaluations still to come, at its own preset's rate; ended runs cost nothing more.
+    A batch job is sized from this (``robofarm slurm``), since a study half done needs
+    half the jobs."""
+    evaluations = 0
+    seconds = 0.0
+    left = 0
+    for row in rows:
+        if row.status in TERMINAL_RUN_STATUSES:
+            continue
+        config = RunConfig.model_validate(row.config)
+        count = max(0, config.evaluations_after(config.last_generation) - row.evaluations)
+        left += 1
+        evaluations += count
+        seconds += count * estimated_trial_seconds(config.physics, config.duration)
+    return RunsCost(runs=left, evaluations=evaluations, cpu_seconds=seconds)

@@ -30,11 +30,12 @@ GROUPS: dict[str, tuple[str, ...]] = {
     "posthoc": ("posthoc", "job"),
     "budget": ("budget-study", "budget-report"),
     "node": ("node",),
+    "slurm": ("slurm", "slurm-drive"),
     "bench": ("bench",),
 }
 """Each command group's module under ``robofarm.cli`` and the commands its ``add_parsers``
 registers, in the order ``robofarm --help`` lists them. A command given on the command line
-loads its own group only: ``robofarm runs`` answers without importing the other thirteen
+loads its own group only: ``robofarm runs`` answers without importing the other fourteen
 (tests/cli/test_cli_usage.py keeps this table equal to what the modules register)."""
 
 DESCRIPTION = (

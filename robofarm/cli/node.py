@@ -25,6 +25,9 @@ def cmd_node(args: argparse.Namespace) -> int:
     if args.role == "env":
         print(shell_exports())
         return 0
+    if args.role == "ip":
+        print(node.node_ip())
+        return 0
     serve_argv: list[str] | None = None
     runs: int | None = args.concurrent_runs
     if args.serve:
@@ -43,6 +46,8 @@ def cmd_node(args: argparse.Namespace) -> int:
         node_ip_address=args.node_ip_address,
         temp_dir=args.temp_dir,
         serve_argv=serve_argv,
+        object_store_memory=args.object_store_memory,
+        physics=tuple(args.physics or ()),
     )
 
 
@@ -54,9 +59,10 @@ def add_parsers(sub: Subparsers) -> None:
     )
     node.add_argument(
         "role",
-        choices=["head", "worker", "token", "env"],
+        choices=["head", "worker", "token", "env", "ip"],
         help="head: Ray head (and --serve: API + coordinator); worker: join --address; "
-        "token: a new cluster token; env: the Ray settings robofarm uses, as export lines",
+        "token: a new cluster token; env: the Ray settings robofarm uses, as export lines; "
+        "ip: the address other nodes reach this machine at",
     )
     node.add_argument("--address", help="worker: the head's HOST:PORT (default $RAY_ADDRESS)")
     node.add_argument(
@@ -65,6 +71,20 @@ def add_parsers(sub: Subparsers) -> None:
     node.add_argument("--num-cpus", type=positive_int, help="CPUs this node offers (all)")
     node.add_argument("--node-ip-address", help="the IP other nodes reach this one at")
     node.add_argument("--temp-dir", help="Ray's session and log directory")
+    node.add_argument(
+        "--object-store-memory",
+        type=positive_int,
+        metavar="BYTES",
+        help="Ray's object store of this node (default: Ray's, about a third of the memory; "
+        "give it where several nodes share a machine or an allocation)",
+    )
+    node.add_argument(
+        "--physics",
+        action="append",
+        metavar="FINGERPRINT",
+        help="the physics the work needs (repeatable): a worker of other physics does not "
+        "join, a head of other physics offers no CPUs; each says why (robofarm slurm)",
+    )
     node.add_argument("--serve", action="store_true", help="head: also run `robofarm serve`")
     node.add_argument(
         "--api-host", default="127.0.0.1", help="--serve: API bind address (default %(default)s)"
