@@ -38,6 +38,7 @@ __all__ = [
     "expected_jobs",
     "format_time_limit",
     "parse_time_limit",
+    "sbatch_command",
     "sbatch_lines",
     "submit",
 ]
@@ -294,14 +295,20 @@ exit "$status"
 """
 
 
-def submit(script: Path) -> str:
-    """Submit ``script`` with ``sbatch``; the job's id."""
+def sbatch_command() -> str:
+    """Where ``sbatch`` is, or a ``SlurmError`` saying where to run instead."""
     sbatch = shutil.which("sbatch")
     if sbatch is None:
         raise SlurmError(
             "--submit: no sbatch here; run robofarm slurm on the cluster's login node, or "
-            "write the script (--out) and submit it there"
+            "write the script (without --submit) and submit it there"
         )
+    return sbatch
+
+
+def submit(script: Path) -> str:
+    """Submit ``script`` with ``sbatch``; the job's id."""
+    sbatch = sbatch_command()
     done = subprocess.run(
         [sbatch, "--parsable", str(script)], capture_output=True, text=True, timeout=60
     )

@@ -87,6 +87,7 @@ def cmd_slurm(args: argparse.Namespace) -> int:
         expected_jobs,
         format_time_limit,
         parse_time_limit,
+        sbatch_command,
         submit,
     )
     from robofarm.db.naming import db_option, shown
@@ -151,6 +152,10 @@ def cmd_slurm(args: argparse.Namespace) -> int:
     _warn_other_physics(job.physics)
     if args.submit:
         confirm_cost("slurm", line, evaluations, hours, yes=args.yes, what=what)
+        try:
+            sbatch_command()
+        except SlurmError as error:
+            raise UsageError(str(error)) from None
     else:
         sys.stderr.write(f"robofarm slurm: {line}\n")
     _write(script, job.text(written_by=_command_line()), force=args.force)

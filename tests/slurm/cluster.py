@@ -12,6 +12,7 @@ reaped), and short scheduling intervals so that a requeued job restarts in about
 from __future__ import annotations
 
 import contextlib
+import getpass
 import os
 import shutil
 import signal
@@ -158,7 +159,16 @@ class SlurmCluster:
         return decoded.returncode == 0
 
     def stop(self) -> None:
-        """End the daemons ``start`` started (slurmd first, then slurmctld, then munged)."""
+        """End the jobs left and the daemons ``start`` started (slurmd first, then
+        slurmctld, then munged): a job's processes outlive the daemons otherwise."""
+        if not self.started:
+            return
+        self.run("scancel", f"--user={getpass.getuser()}", check=False)
+        deadline = time.monotonic() + 90
+        while self.run("squeue", "--noheader", check=False).strip():
+            if time.monotonic() > deadline:
+                break
+            time.sleep(2)
         for daemon in reversed(self.started):
             if isinstance(daemon, int):
                 with contextlib.suppress(ProcessLookupError):
