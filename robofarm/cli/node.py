@@ -9,6 +9,15 @@ import sys
 from robofarm.cli.common import Subparsers, UsageError, add_db, concurrent_runs, positive_int
 
 
+def fingerprint(text: str) -> str:
+    """A physics fingerprint as ``worker.stack`` writes them: 16 lowercase hex digits."""
+    if len(text) != 16 or any(c not in "0123456789abcdef" for c in text):
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: a physics fingerprint is 16 hex digits (robofarm runs --json shows them)"
+        )
+    return text
+
+
 def cmd_node(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -81,6 +90,7 @@ def add_parsers(sub: Subparsers) -> None:
     node.add_argument(
         "--physics",
         action="append",
+        type=fingerprint,
         metavar="FINGERPRINT",
         help="the physics the work needs (repeatable): a worker of other physics does not "
         "join, a head of other physics offers no CPUs; each says why (robofarm slurm)",

@@ -79,3 +79,35 @@ def test_a_head_on_a_taken_port_is_one_line(tmp_path: Path) -> None:
         out = run_cli("node", "head", "--port", str(port), env=_env(RAY_AUTH_TOKEN_PATH=str(token)))
     assert out.returncode == 2
     assert out.stderr.count("\n") == 1 and f"--port {port}: already in use" in out.stderr
+
+
+def test_a_worker_of_other_physics_does_not_join_and_says_what_it_simulates(
+    tmp_path: Path,
+) -> None:
+    from robofarm.worker.stack import current
+
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    env = _env(RAY_AUTH_TOKEN_PATH=str(token))
+    other = "0123456789abcdef"
+    out = run_cli("node", "worker", "--address", "127.0.0.1:1", "--physics", other, env=env)
+    assert out.returncode == 3, out.stderr  # before it looks for the head at all
+    here = current(native_filter=False)
+    assert out.stderr.count("\n") == 1
+    assert out.stderr.startswith("robofarm node: not joining: ")
+    assert f"simulates physics {here.fingerprint} (" in out.stderr
+    assert f"mujoco {here.physics_parts()['mujoco']}" in out.stderr
+    assert f"not this job's {other}" in out.stderr
+
+
+def test_a_fingerprint_is_checked_as_given(tmp_path: Path) -> None:
+    out = run_cli("node", "worker", "--address", "h:1", "--physics", "4.0.1")
+    assert out.returncode == 2 and "--physics" in out.stderr and "fingerprint" in out.stderr
+
+
+def test_ip_prints_the_address_other_nodes_reach_this_machine_at() -> None:
+    import ipaddress
+
+    out = run_cli("node", "ip")
+    assert out.returncode == 0, out.stderr
+    ipaddress.ip_address(out.stdout.strip())  # one address, nothing else
