@@ -8,8 +8,9 @@ evolution, zss and the rest with it. ``coordinator.runner`` needs the database l
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from robofarm.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from robofarm.coordinator.config import ConfigError, MutationConfig, RunConfig, build_config
@@ -58,11 +59,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> object:
-    """Import a name's module the first time the name is asked for."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _HOMES, globals())

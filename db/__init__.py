@@ -45,8 +45,9 @@ raise ``ValueError`` naming the argument; a missing run, robot or generation rai
 ``NotFoundError`` (a ``ValueError`` too).
 """
 
-import importlib
 from typing import TYPE_CHECKING
+
+from robofarm.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from robofarm.db.engine import (
@@ -296,13 +297,7 @@ _HOMES = {
 for the ORM models and every query module if this package imported them all at once."""
 
 
-def __getattr__(name: str) -> object:
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _HOMES, globals())
 
 
 __all__ = [

@@ -11,8 +11,9 @@ a run's config and the command line need, and importing the package must not pul
 
 from __future__ import annotations
 
-import importlib
 from typing import TYPE_CHECKING
+
+from robofarm.lazy import lazy_exports
 
 if TYPE_CHECKING:
     from robofarm.worker.model import RobotModel, build_spec, compile_robot, mjcf
@@ -47,11 +48,4 @@ __all__ = [
 ]
 
 
-def __getattr__(name: str) -> object:
-    """Import a name's module the first time the name is asked for."""
-    home = _HOMES.get(name)
-    if home is None:
-        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-    value = getattr(importlib.import_module(f"{__name__}.{home}"), name)
-    globals()[name] = value
-    return value
+__getattr__ = lazy_exports(__name__, _HOMES, globals())
