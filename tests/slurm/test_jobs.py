@@ -41,16 +41,17 @@ seeds = [1, 2]
 population_size = 8
 offspring_size = 8
 tournament_size = 2
-generations = 52
+generations = 60
 physics = "fast"
-duration = 2.0
+duration = 3.0
 learning_budget = 4
 
 [factors]
 survivor_selection = ["elitist", "generational"]
 """
-"""Four runs of about 130 s of work on this machine's two CPUs: more than two jobs' worth
-at the requeue test's limit."""
+"""Four runs of about 250 s of work on this machine's two CPUs: a job of the requeue test
+does at most 85 s of it (its signal came 25 s late here), so the study takes three jobs or
+more."""
 
 TIME_LIMIT, WARNING = 90, 30
 KILL_WAIT = 60
