@@ -163,13 +163,14 @@ def write_report(
     target = Path(out)
     _check_out(target, force=force)
     dataset = load_dataset(url, run_ids=run_ids, study_id=study_id)
+    beside = read_beside(url, [run.id for run in dataset.runs])
     conditions, files = build_report(
         dataset,
         by=by,
         band=band,
-        posthoc=read_posthoc(url, [run.id for run in dataset.runs]),
-        budget=read_budget(url),
-        stacks=read_stacks(url, [run.id for run in dataset.runs]),
+        posthoc=beside.posthoc,
+        budget=beside.budget,
+        stacks=beside.stacks,
     )
     figure, note = _robots(url, conditions) if robots else (None, None)
     _check_out(target, force=force)  # again: the directory may have filled meanwhile
@@ -205,38 +206,44 @@ def write_report(
     )
 
 
-def read_posthoc(url: str | URL | None, run_ids: Sequence[int]) -> dict[int, PosthocRun]:
-    """The runs' post-hoc before and after (``load_dataset`` checked the database)."""
-    from robofarm import db
+@dataclass(frozen=True, slots=True, kw_only=True)
+class Beside:
+    """What a report reads beside the runs' generations, in one connection."""
 
-    engine = db.make_engine(url)
-    try:
-        return load_posthoc(db.session_factory(engine), run_ids)
-    finally:
-        engine.dispose()
-
-
-def read_stacks(url: str | URL | None, run_ids: Sequence[int]) -> Stacks:
+    posthoc: dict[int, PosthocRun]
+    """The runs' post-hoc before and after."""
+    budget: BudgetStudy | None
+    """The database's latest finished budget study (whatever runs the report covers: a
+    study of random robots has none), or None."""
+    stacks: Stacks
     """Each run's recorded stack (None: recorded before runs stored one)."""
-    from robofarm import db
+    phases: dict[int, str]
+    """Each run's best robot's mirror phase (``same`` or ``alternating``), if asked for."""
+
+
+def read_beside(url: str | URL | None, run_ids: Sequence[int], *, phases: bool = False) -> Beside:
+    """The post-hoc results, the budget study, the stacks (and with ``phases`` the best
+    robots' mirror phases) of ``run_ids``, on one engine (``load_dataset`` checked the
+    database)."""
+    from robofarm import db, robot
 
     wanted = set(run_ids)
     engine = db.make_engine(url)
     try:
-        with db.session_factory(engine)() as session:
-            return {run.id: run.stack for run in db.list_runs(session) if run.id in wanted}
-    finally:
-        engine.dispose()
-
-
-def read_budget(url: str | URL | None) -> BudgetStudy | None:
-    """The database's latest finished budget study (whatever runs the report covers: a
-    study of random robots has none), or None."""
-    from robofarm import db
-
-    engine = db.make_engine(url)
-    try:
-        return load_budget(db.session_factory(engine))
+        sessions = db.session_factory(engine)
+        with sessions() as session:
+            stacks = {run.id: run.stack for run in db.list_runs(session) if run.id in wanted}
+            mirror: dict[int, str] = {}
+            for run_id in run_ids if phases else ():
+                best = db.best_robots(session, run_id, limit=1)
+                if best:
+                    mirror[run_id] = robot.loads(best[0].genome).mirror_phase
+        return Beside(
+            posthoc=load_posthoc(sessions, run_ids),
+            budget=load_budget(sessions),
+            stacks=stacks,
+            phases=mirror,
+        )
     finally:
         engine.dispose()
 

@@ -16,13 +16,12 @@ from typing import Final
 from matplotlib.figure import Figure
 from sqlalchemy import URL
 
-from robofarm import db
 from robofarm.analysis.budget import budget_figure
 from robofarm.analysis.conditions import group_conditions
-from robofarm.analysis.load import RunData, load_dataset
+from robofarm.analysis.load import load_dataset
 from robofarm.analysis.plots import figure_bytes, paper_figure, readable_label
 from robofarm.analysis.posthoc import ConditionPosthoc, posthoc_table, table1_markdown
-from robofarm.analysis.report import read_budget, read_posthoc, read_stacks, write_whole
+from robofarm.analysis.report import read_beside, write_whole
 from robofarm.analysis.reproduction import reproduce, verdict_counts
 from robofarm.analysis.reproduction_text import FIGURE_FILES, reproduction_markdown
 
@@ -36,23 +35,6 @@ class WrittenReproduction:
     out: Path
     files: tuple[Path, ...]
     verdicts: dict[str, int]
-
-
-def _phases(url: str | URL | None, runs: Sequence[RunData]) -> dict[int, str]:
-    """Each run's best robot's mirror phase (``same`` or ``alternating``)."""
-    from robofarm import robot
-
-    engine = db.make_engine(url)
-    try:
-        with db.session_factory(engine)() as session:
-            out: dict[int, str] = {}
-            for run in runs:
-                best = db.best_robots(session, run.id, limit=1)
-                if best:
-                    out[run.id] = robot.loads(best[0].genome).mirror_phase
-            return out
-    finally:
-        engine.dispose()
 
 
 def posthoc_figure(table: Sequence[ConditionPosthoc]) -> Figure:
@@ -84,10 +66,9 @@ def build_reproduction(
     dataset = load_dataset(url, study_id=study_id)
     runs = dataset.runs
     ids = [run.id for run in runs]
-    posthoc = read_posthoc(url, ids)
-    budget = read_budget(url)
-    stacks = read_stacks(url, ids)
-    results = reproduce(runs, posthoc=posthoc, budget=budget, phases=_phases(url, runs))
+    beside = read_beside(url, ids, phases=True)
+    posthoc, budget, stacks = beside.posthoc, beside.budget, beside.stacks
+    results = reproduce(runs, posthoc=posthoc, budget=budget, phases=beside.phases)
     conditions = group_conditions(runs, by=dataset.factors)
     readable = {c.label: readable_label(c) for c in conditions}
     table = [
