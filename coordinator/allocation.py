@@ -9,6 +9,10 @@ whose nodes never join) ends with a line saying so instead of requeueing without
 
 from __future__ import annotations
 
+import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
@@ -19,13 +23,19 @@ from robofarm import db
 from robofarm.coordinator.driving import ShownProgress, make_dispatcher, serve_runs
 from robofarm.coordinator.node import wait_for_port
 from robofarm.coordinator.slurm import REQUEUE
-from robofarm.coordinator.stopping import Stopped, stop_on_signals
+from robofarm.coordinator.stopping import Stopped, received, stop_on_signals
+from robofarm.coordinator.takeover import release_own_leases
 from robofarm.worker.stack import LABEL_PREFIX
 
 __all__ = ["Backlog", "backlog", "drive_allocation", "joined_nodes"]
 
 DONE = 0
 FAILED = 1
+STOP_GRACE = 10.0
+"""Seconds a stop may take before the coordinator gives up on its threads: it then
+releases its leases itself and exits. A Slurm job's ``scancel`` signals the Ray nodes at
+the same moment as the coordinator, and every call into a Ray whose head is going down
+waits about a minute, longer than Slurm waits before SIGKILL (``KillWait``, 30-60 s)."""
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -116,6 +126,7 @@ def drive_allocation(
     lease_ttl: float = 60.0,
     poll_seconds: float = 5.0,
     join_timeout: float = 120.0,
+    stop_grace: float = STOP_GRACE,
 ) -> int:
     """Drive the work on the allocation's cluster; the exit code the batch script reads:
     0 (``DONE``) when nothing is left, ``REQUEUE`` when a signal stopped it with work left
@@ -124,8 +135,10 @@ def drive_allocation(
     if start.empty:
         log("nothing left to do: every run" + (" of the study" if study else "") + " has ended")
         return DONE
+    watch = _StopWatch(sessions, study=study, start=start, log=log, grace=stop_grace)
     with stop_on_signals():
         try:
+            watch.start()
             if not wait_for_port(ray_address, join_timeout):
                 log(f"no Ray head answers at {ray_address} after {join_timeout:g} s")
                 return FAILED
@@ -147,23 +160,11 @@ def drive_allocation(
             finally:
                 farm.close()
         except KeyboardInterrupt as stop:  # Stopped, or a signal before driving began
+            watch.done.set()
             signal_name = stop.name if isinstance(stop, Stopped) else "a signal"
-            end = backlog(sessions, study)
-            if end.empty:
-                log(f"stopped by {signal_name} with nothing left to do")
-                return DONE
-            done = end.evaluations - start.evaluations
-            if done <= 0:
-                log(
-                    f"stopped by {signal_name} before this job recorded an evaluation: not "
-                    "requeued (a time limit too short for the nodes to start?)"
-                )
-                return FAILED
-            log(
-                f"stopped by {signal_name}: {done:,} evaluations recorded by this job, "
-                f"{len(end.runs)} runs and {len(end.jobs)} jobs left, every lease released"
-            )
-            return REQUEUE
+            return _stopped_code(sessions, study, start, f"stopped by {signal_name}", log)
+        finally:
+            watch.done.set()
     log(f"done: {backlog(sessions, study).evaluations - start.evaluations:,} evaluations this job")
     return DONE
 
@@ -207,3 +208,70 @@ def _drive(
                 said.add(held)
                 log(f"waiting for {held}")
         time.sleep(poll_seconds)
+
+
+def _stopped_code(
+    sessions: db.SessionFactory,
+    study: int | None,
+    start: Backlog,
+    how: str,
+    log: Callable[[str], None],
+) -> int:
+    """The exit code of a job that was stopped, and the line saying why it is."""
+    end = backlog(sessions, study)
+    if end.empty:
+        log(f"{how} with nothing left to do")
+        return DONE
+    done = end.evaluations - start.evaluations
+    if done <= 0:
+        log(
+            f"{how} before this job recorded an evaluation: not requeued (a time limit "
+            "too short for the nodes to start?)"
+        )
+        return FAILED
+    log(
+        f"{how}: {done:,} evaluations recorded by this job, {len(end.runs)} runs and "
+        f"{len(end.jobs)} jobs left, every lease released"
+    )
+    return REQUEUE
+
+
+class _StopWatch(threading.Thread):
+    """Ends the process ``grace`` seconds after a stop signal if driving has not ended by
+    then: this process's leases are released directly, so the next job need not wait for
+    them to expire, and the exit code is the one a clean stop would have given."""
+
+    def __init__(
+        self,
+        sessions: db.SessionFactory,
+        *,
+        study: int | None,
+        start: Backlog,
+        log: Callable[[str], None],
+        grace: float,
+    ) -> None:
+        super().__init__(name="stop-watch", daemon=True)
+        self.done = threading.Event()
+        self._sessions = sessions
+        self._study = study
+        self._start = start
+        self._log = log
+        self._grace = grace
+
+    def run(self) -> None:
+        while received() is None:
+            if self.done.wait(0.2):
+                return
+        if self.done.wait(self._grace):
+            return
+        with self._sessions() as session:
+            released = release_own_leases(session)
+            session.commit()
+        how = (
+            f"stopped by {signal.Signals(received() or signal.SIGTERM).name}, the farm not "
+            f"answering after {self._grace:g} s (its nodes going down too?); released "
+            f"{', '.join(released) or 'no lease'} directly"
+        )
+        code = _stopped_code(self._sessions, self._study, self._start, how, self._log)
+        sys.stderr.flush()
+        os._exit(code)

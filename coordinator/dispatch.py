@@ -113,7 +113,9 @@ class CpuSlots:
     the CPUs it frees go to the other runs' queues at once, and the farm never holds more
     tasks than CPUs (a task beyond that would queue on the driver's node, see
     ``RayDispatcher``). ``capacity`` is asked again at every ``take``, so nodes that join
-    or leave change the budget.
+    or leave change the budget. It is asked outside the lock: while a cluster's head
+    shuts down (a Slurm job cancelled) the question can take seconds, and a run holding
+    the lock for it would keep every other run from giving its slots back and stopping.
 
     Guesses of a run's next generation (``SpareDispatcher``) come last: they get only
     slots no run's robots are waiting for, and give theirs back (cancelled by the
@@ -135,8 +137,9 @@ class CpuSlots:
         0). Short of slots while guesses hold some, it asks those back (``reclaim``)."""
         if wanted <= 0:
             return 0
+        capacity = self._capacity()  # outside the lock: a dying cluster may answer late
         with self._changed:
-            free = max(0, self._capacity() - self._used)
+            free = max(0, capacity - self._used)
             granted = min(wanted, free)
             self._used += granted
             if granted == wanted:
@@ -149,10 +152,11 @@ class CpuSlots:
         """Up to ``wanted`` free slots for guesses, none while any run's robots wait."""
         if wanted <= 0:
             return 0
+        capacity = self._capacity()
         with self._changed:
             if self._reclaim:
                 return 0
-            granted = min(wanted, max(0, self._capacity() - self._used))
+            granted = min(wanted, max(0, capacity - self._used))
             self._used += granted
             self._guessing += granted
             return granted

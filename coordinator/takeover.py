@@ -63,3 +63,21 @@ def expire_dead_lease(session: Session, run_id: int, owner: str) -> bool:
     )
     result = session.execute(stmt)
     return int(getattr(result, "rowcount", 0) or 0) == 1
+
+
+def release_own_leases(session: Session) -> list[str]:
+    """Drop every lease this process holds (its runs' and its jobs'), the statuses left
+    alone: for a coordinator that must end before its threads can, e.g. when its Ray
+    cluster goes down at the moment it is told to stop. The caller commits, then exits."""
+    prefix = f"{socket.gethostname()}:{os.getpid()}:"
+    released = []
+    for kind, table in (("run", db.Run), ("job", db.Job)):
+        ids = session.scalars(
+            update(table)
+            .where(table.lease_owner.startswith(prefix, autoescape=True))
+            .values(lease_owner=None, lease_expires_at=None, updated_at=datetime.now(UTC))
+            .returning(table.id)
+            .execution_options(synchronize_session=False)
+        ).all()
+        released += [f"{kind} {i}" for i in sorted(ids)]
+    return released

@@ -98,3 +98,29 @@ def test_a_claim_on_guesses_ends_with_the_guesses_or_once_the_run_is_served() ->
     slots.give(1)
     assert slots.take(1) == 1  # served in full: the claim is dropped
     assert slots.reclaim(1) == 0
+
+
+def test_a_slow_answer_about_the_farm_keeps_no_other_run_from_giving_back() -> None:
+    """While one run asks how many CPUs the farm has and the farm is slow to answer (its
+    head going down), another run can still give its slots back and stop."""
+    import time
+
+    answered = threading.Event()
+
+    def slow_capacity() -> int:
+        answered.wait(5)
+        return 4
+
+    slots = CpuSlots(capacity=lambda: 4)
+    assert slots.take(2) == 2
+    slots._capacity = slow_capacity  # the farm stops answering promptly
+    asking = threading.Thread(target=slots.take, args=(1,))
+    asking.start()
+    time.sleep(0.2)  # the other run is now waiting for the farm's answer
+    started = time.monotonic()
+    slots.give(2)
+    gave_in = time.monotonic() - started
+    answered.set()
+    asking.join()
+    assert gave_in < 1.0  # not the 5 s the answer took
+    assert slots.used == 1

@@ -115,9 +115,9 @@ class SlurmCluster:
                     "MailProg=/bin/true",
                     "SchedulerParameters=bf_interval=5,sched_interval=5",
                     "ReturnToService=2",
-                    # Seconds between SIGTERM and SIGKILL for a job's processes that remain
-                    # when it ends (Ray's, at the end of each job); clusters set 30-60.
-                    "KillWait=10",
+                    # Seconds from SIGTERM to SIGKILL for a job's processes, as most
+                    # clusters set it (30-60): a stop must be done by then.
+                    "KillWait=30",
                     f"{_node_line()} State=UNKNOWN",
                     f"PartitionName=test Nodes={host} Default=YES MaxTime=INFINITE State=UP",
                     "",

@@ -193,8 +193,9 @@ def test_a_cancelled_job_loses_nothing_and_a_new_one_finishes_on_its_physics_onl
         pytest.fail(f"{OTHER_PYTHON}: missing; tests/run makes it")
     study, runs = _create_study(database, tmp_path)
     first = _submit(slurm, database, study, tmp_path, "--time", "10:00")
-    deadline = time.monotonic() + 300
-    while _evaluations(database, study) < 200:
+    total = sum(r["evaluations"] for dump in reference for r in dump["robots"])
+    deadline = time.monotonic() + 600
+    while _evaluations(database, study) < total // 2:  # mid-run, and half left to finish
         assert time.monotonic() < deadline, _log(tmp_path, study, first)[-3000:]
         time.sleep(1)
     slurm.run("scancel", first)
@@ -204,8 +205,7 @@ def test_a_cancelled_job_loses_nothing_and_a_new_one_finishes_on_its_physics_onl
     assert took <= KILL_WAIT + SLACK  # stopped on SIGTERM, not left to SIGKILL's wait
     assert slurm.job_state(first)[1] == 0  # not requeued
     assert "every lease released" in log and "not requeued" in log, log[-3000:]
-    done = _evaluations(database, study)
-    assert 200 <= done < sum(r["evaluations"] for dump in reference for r in dump["robots"])
+    assert total // 2 <= _evaluations(database, study) < total
     assert _leases(database, study) == []
     for run in runs:  # what was recorded is whole: each robot's samples once
         dump = dump_run_at(database, run)
