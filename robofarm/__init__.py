@@ -1,5 +1,6 @@
 """The ``robofarm`` command line: one front for every component."""
 
-from robofarm.worker import glenv
+from robofarm.worker import glenv, numerics
 
+numerics.pin()  # before any module imports numpy, which reads its switch only then
 glenv.choose()  # before any module imports MuJoCo, which reads MUJOCO_GL only then

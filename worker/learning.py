@@ -119,6 +119,8 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
 from threadpoolctl import ThreadpoolController
 
+from robofarm.worker import numerics
+
 __all__ = [
     "Acquisition",
     "LearningResult",
@@ -700,6 +702,7 @@ def learn(
     finite fitness; a non-finite value is a bug in the simulation wrapper (which maps
     unstable runs to 0), so it raises ``ValueError`` instead of being silently patched.
     """
+    numerics.check()  # the same suggestions on every machine
     start = _validate_x0(x0)
     rng, random_state = _generators(seed)
     samples: list[Sample] = []
