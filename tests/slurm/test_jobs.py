@@ -221,8 +221,8 @@ def test_a_cancelled_job_loses_nothing_and_a_new_one_finishes_on_its_physics_onl
     wrapper = tmp_path / "python"
     wrapper.write_text(
         "#!/bin/bash\n"
-        "# The workers' step (the job's second) runs other physics; every other step this.\n"
-        f'if [ "${{SLURM_STEP_ID:-}}" = 1 ]; then exec {OTHER_PYTHON} "$@"; fi\n'
+        "# The workers' step runs other physics; the head, the coordinator and the rest this.\n"
+        f'case " $* " in *" node worker "*) exec {OTHER_PYTHON} "$@" ;; esac\n'
         f'exec {sys.executable} "$@"\n'
     )
     wrapper.chmod(0o755)
