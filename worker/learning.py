@@ -304,6 +304,114 @@ def _matern_and_slope(r: FloatArray, nu: float) -> tuple[FloatArray, FloatArray]
     return e, -e
 
 
+# --- single-precision bounds of kernel values (``Posterior._screening_bounds``) ----------
+
+_UNIT = 2.0**-24
+"""float32's unit roundoff."""
+_KERNEL_ERROR = 32 * _UNIT + 1e-10
+"""Relative error of a single-precision Matérn value from its bounded argument: numpy's
+float32 ``exp`` is within 2.5 ulp (3.5 units of roundoff, measured over [-87.3, 0]), the
+polynomial and the square root's rounding within 9 more; 1e-10 covers the double-precision
+sums of up to 10^5 terms that the bounds are used in."""
+_TINY = 1e-30
+"""Above every Matérn value where float32's ``exp`` underflows (argument beyond 87:
+(1 + 87 + 87**2 / 3) e^-87 = 4e-35), where the relative error no longer holds."""
+_BLOCK_ROWS = 512
+"""Rows of a batch per single-precision block: 512 x 500 floats stay in the cache."""
+_SMOOTHNESS_SCALE = {0.5: 1.0, 1.5: math.sqrt(3.0), 2.5: math.sqrt(5.0), math.inf: 1.0}
+"""s = scale * r, the variable of each closed form (r itself for the squared exponential,
+whose form takes s^2)."""
+
+
+def _single_matern(square: NDArray[np.float32], nu: float) -> NDArray[np.float32]:
+    """Matérn correlation of ``square`` = s^2 (``_SMOOTHNESS_SCALE``), in single precision,
+    overwriting ``square``; negative squares (rounding) count as 0."""
+    np.maximum(square, 0.0, out=square)
+    if nu == math.inf:
+        square *= np.float32(-0.5)
+        return np.exp(square, out=square)
+    s = np.sqrt(square)
+    if nu == 0.5:
+        np.negative(s, out=s)
+        return np.exp(s, out=s)
+    if nu == 1.5:
+        value = s + np.float32(1.0)
+    else:
+        value = square
+        value *= np.float32(1.0 / 3.0)
+        value += s
+        value += np.float32(1.0)
+    np.negative(s, out=s)
+    np.exp(s, out=s)
+    value *= s
+    return value
+
+
+def _single_kernel_bounds(
+    points: FloatArray, train: FloatArray, length_scale: float, nu: float, weights: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Single-precision kernel values between ``points`` and ``train``, as two bounds.
+
+    Returns ``upper @ weights``, ``lower @ weights`` (double-precision sums) and the row
+    maxima of ``lower``, where ``upper``/``lower`` are computed Matérn values such that
+    every true kernel value k satisfies ``lower (1 - e) - t <= k <= upper (1 + e) + t``
+    with e = ``_KERNEL_ERROR`` and t = ``_TINY``; None when float32 cannot hold the scaled
+    distances.
+
+    Why it holds: both sets are shifted to the batch's mean and scaled (a, b), rounded to
+    float32 (relative error u per coordinate, so |s - s'| <= 1.01 u (|a| + |b|) for the
+    distance s' of the rounded points), and s'^2 = |a|^2 + |b|^2 - 2 a.b is one float32
+    product of augmented vectors of K = d + 5 terms, whose rounding is at most
+    gamma_K (|a| + |b|)^2 in any summation order.  The product adds (or subtracts)
+    m (|a| + |b|)^2 with m = (K + 16) u, more than the rounding, the coordinates'
+    rounding and the square root's together, so its two results bound s^2 from above
+    and below, entry by entry (near pairs, whose s^2 is small, get a small margin).
+    Every closed form decreases in s, so the kernel of the upper square is a lower bound
+    and that of the lower square an upper bound, up to its own rounding (e).
+    """
+    origin = points.mean(axis=0)
+    scale = _SMOOTHNESS_SCALE[nu] / length_scale
+    left = ((points - origin) * scale).astype(np.float32)
+    right = ((train - origin) * scale).astype(np.float32)
+    left_square = np.einsum("ij,ij->i", left.astype(np.float64), left.astype(np.float64))
+    right_square = np.einsum("ij,ij->i", right.astype(np.float64), right.astype(np.float64))
+    left_norm = np.sqrt(left_square) * (1.0 + 1e-12)
+    right_norm = np.sqrt(right_square) * (1.0 + 1e-12)
+    reach = (float(np.max(left_norm)) + float(np.max(right_norm))) ** 2
+    if not math.isfinite(reach) or reach > 1e30:
+        return None
+    dims = points.shape[1]
+    margin = (dims + 5 + 16) * _UNIT
+    augmented = np.empty((len(right), dims + 5), dtype=np.float32)
+    augmented[:, :dims] = -2.0 * right
+    augmented[:, dims] = 1.0
+    augmented[:, dims + 1] = right_square
+    augmented[:, dims + 2] = 1.0
+    augmented[:, dims + 3] = right_norm
+    augmented[:, dims + 4] = right_norm * right_norm
+    other = augmented.T.copy()
+    below = np.empty((len(points), dims + 5), dtype=np.float32)
+    below[:, :dims] = left
+    below[:, dims] = left_square
+    below[:, dims + 1] = 1.0
+    below[:, dims + 2] = -margin * left_norm * left_norm
+    below[:, dims + 3] = -2.0 * margin * left_norm
+    below[:, dims + 4] = -margin
+    above = below.copy()
+    above[:, dims + 2 :] *= -1.0
+    upper_sums = np.empty((len(points), weights.shape[1]))
+    lower_sums = np.empty((len(points), weights.shape[1]))
+    lower_max = np.empty(len(points))
+    for start in range(0, len(points), _BLOCK_ROWS):
+        rows = slice(start, start + _BLOCK_ROWS)
+        upper = _single_matern(below[rows] @ other, nu)
+        upper_sums[rows] = upper.astype(np.float64) @ weights
+        lower = _single_matern(above[rows] @ other, nu)
+        lower_sums[rows] = lower.astype(np.float64) @ weights
+        lower_max[rows] = np.max(lower, axis=1)
+    return upper_sums, lower_sums, lower_max
+
+
 @dataclass(frozen=True)
 class Posterior:
     """The GP's predictions in the fitness unit, vectorised, with an exact gradient.
@@ -354,23 +462,18 @@ class Posterior:
         that value: what ``argmax`` of ``mean_std``'s values gives, at a fraction of its
         cost.
 
-        The standard deviation is the costly part (a triangular solve of every point
-        against all n samples: 10,000 x 500 x 500 / 2 products at 500 samples).  It is
-        bounded from above cheaply: conditioning on fewer samples can only leave more
-        variance, so the variance given only the nearest sample, 1 - k_j^2 / K_jj, is an
-        upper bound, and so is 1 - |k|^2 / lambda_max(K), since k^T K^-1 k >=
-        |k|^2 / lambda_max.  Points far from every sample, most of a random batch in 20
-        dimensions, have both bounds within rounding of their exact value.  The exact
-        value (``mean_std``'s arithmetic, same mean, same solve) is computed for the
-        points of highest bound until no point left has a bound within ``slack`` of the
-        best exact value; the points skipped cannot be the maximum.
+        Every point gets a cheap upper bound of its value (``_screening_bounds``: single
+        precision with a proven margin; ``_double_bounds`` where single precision cannot
+        hold the distances).  The exact value (``mean_std``'s arithmetic on those points'
+        own kernel rows) is computed for the points of highest bound until no point left
+        has a bound within ``slack`` of the best exact value; the points skipped cannot be
+        the maximum.  At 500 samples the best point of either batch lies some 1e-3 standard
+        deviations above every other (measured on the recorded 500-sample run), far beyond
+        the margins, so a few dozen points get exact values.
         """
-        cross = self._cross(points)
-        mean = self.y_mean + self.y_std * (cross @ self.weights)
-        nearest = np.max(cross * cross / self._diagonal, axis=1)
-        spread = np.einsum("ij,ij->i", cross, cross) / self._largest_eigenvalue_bound
-        variance_bound = np.clip(1.0 - np.maximum(nearest, spread), 0.0, 1.0)
-        upper = mean + kappa * (self.y_std * np.sqrt(variance_bound))
+        upper = self._screening_bounds(points, kappa)
+        if upper is None:
+            upper = self._double_bounds(points, kappa)
         # rounding of the exact path is far below this; a larger slack only costs time
         slack = 1e-9 * self.y_std * (1.0 + kappa)
         order = np.argsort(-upper, kind="stable")
@@ -378,12 +481,66 @@ class Posterior:
         values = np.full(len(points), -np.inf)
         chunk = order[:_FIRST_EXACT]
         while chunk.size:
-            values[chunk] = mean[chunk] + kappa * self._std(cross[chunk])
+            cross = self._cross(points[chunk])
+            mean = self.y_mean + self.y_std * (cross @ self.weights)
+            values[chunk] = mean + kappa * self._std(cross)
             done[chunk] = True
             best_value = float(np.max(values))
             chunk = np.flatnonzero(~done & (upper >= best_value - slack))
         best_index = int(np.argmax(values))
         return best_index, float(values[best_index])
+
+    def _double_bounds(self, points: FloatArray, kappa: float) -> FloatArray:
+        """Upper bounds of mean + kappa std from the exact kernel values.
+
+        Conditioning on fewer samples can only leave more variance, so the variance given
+        only the nearest sample, 1 - k_j^2 / K_jj, is an upper bound, and so is
+        1 - |k|^2 / lambda_max(K), since k^T K^-1 k >= |k|^2 / lambda_max.
+        """
+        cross = self._cross(points)
+        mean = self.y_mean + self.y_std * (cross @ self.weights)
+        nearest = np.max(cross * cross / self._diagonal, axis=1)
+        spread = np.einsum("ij,ij->i", cross, cross) / self._largest_eigenvalue_bound
+        variance_bound = np.clip(1.0 - np.maximum(nearest, spread), 0.0, 1.0)
+        upper: FloatArray = mean + kappa * (self.y_std * np.sqrt(variance_bound))
+        return upper
+
+    @cached_property
+    def _signed_weights(self) -> FloatArray:
+        """The weights' positive parts and the negatives' magnitudes, as two columns."""
+        return np.stack([np.maximum(self.weights, 0.0), np.maximum(-self.weights, 0.0)], axis=1)
+
+    def _screening_bounds(self, points: FloatArray, kappa: float) -> FloatArray | None:
+        """Upper bounds of mean + kappa std for every point, from single-precision kernels.
+
+        The exact path spends its time on the distances and exponentials of all
+        points x samples; here both are single precision (``_single_kernel_bounds``: a
+        lower and an upper bound of every kernel value, proven), so a batch costs a
+        third of the exact values.  The mean is bounded by pairing each weight's sign
+        with the kernel bound that maximises its term (sums in double precision), the
+        standard deviation by the nearest sample's variance, 1 - k_j^2 / K_jj, from the
+        kernel's lower bound.  None when single precision cannot hold the scaled
+        distances (an extreme length scale); the caller then uses ``_double_bounds``.
+        """
+        bounds = _single_kernel_bounds(
+            points, self.train, self.length_scale, self.nu, self._signed_weights
+        )
+        if bounds is None:
+            return None
+        upper_sums, lower_sums, lower_max = bounds
+        # |k - computed| <= _KERNEL_ERROR * computed + _TINY for both computed bounds
+        grow, shrink = 1.0 + _KERNEL_ERROR, 1.0 - _KERNEL_ERROR
+        positive, negative = self._signed_weights.sum(axis=0)
+        mean = (
+            grow * upper_sums[:, 0]
+            + _TINY * positive
+            - np.maximum(shrink * lower_sums[:, 1] - _TINY * negative, 0.0)
+        )
+        nearest = np.maximum(shrink * lower_max - _TINY, 0.0)
+        explained = nearest * nearest / (float(np.max(self._diagonal)) * (1.0 + 1e-12))
+        variance_bound = np.clip(1.0 - explained, 0.0, 1.0)
+        upper: FloatArray = self.y_mean + self.y_std * (mean + kappa * np.sqrt(variance_bound))
+        return upper
 
     def mean_std_gradients(self, point: FloatArray) -> tuple[float, float, FloatArray, FloatArray]:
         """Mean, standard deviation and their gradients at one point.

@@ -10,6 +10,7 @@ would move every later one, so whole runs are compared, to 1e-9.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -17,8 +18,16 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scipy.spatial.distance import cdist
 
-from robofarm.worker.learning import LearningSettings, UpperConfidenceBound, fit_posterior
+from robofarm.bench.learn import benchmark_objective
+from robofarm.worker import learning
+from robofarm.worker.learning import (
+    LearningSettings,
+    Posterior,
+    UpperConfidenceBound,
+    fit_posterior,
+)
 from tests.worker.learning_reference import LONG_REFERENCE, REFERENCE, run_case
 
 TOLERANCE = 1e-9
@@ -78,3 +87,84 @@ def test_screened_best_is_the_best_of_all_values(
     scale = 1e-12 * max(1.0, float(np.max(np.abs(values))))
     assert value == pytest.approx(float(np.max(values)), abs=scale)
     assert values[index] == pytest.approx(float(np.max(values)), abs=scale)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    samples=st.integers(1, 60),
+    dims=st.integers(1, 20),
+    candidates=st.integers(1, 700),
+    nu=st.sampled_from([0.5, 1.5, 2.5, math.inf]),
+    length_scale=st.sampled_from([1e-3, 0.05, 0.2, 3.0]),
+    near=st.booleans(),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_single_precision_kernel_bounds_hold(
+    samples: int, dims: int, candidates: int, nu: float, length_scale: float, near: bool, seed: int
+) -> None:
+    """Every exact kernel value lies within the single-precision bounds' margins, for every
+    smoothness, far and crowded batches (steps around a sample, whose distances cancel)."""
+    rng = np.random.default_rng(seed)
+    train = rng.random((samples, dims))
+    if near:
+        batch = np.clip(train[0] + rng.normal(0.0, 1e-3, (candidates, dims)), 0.0, 1.0)
+        batch[0] = train[0]
+    else:
+        batch = rng.random((candidates, dims))
+    weights = np.eye(samples)
+    bounds = learning._single_kernel_bounds(batch, train, length_scale, nu, weights)
+    assert bounds is not None
+    upper, lower, lower_max = bounds
+    exact = learning._matern(cdist(batch / length_scale, train / length_scale), nu)
+    error, tiny = learning._KERNEL_ERROR, learning._TINY
+    assert np.all(exact <= upper * (1.0 + error) + tiny)
+    assert np.all(exact >= lower * (1.0 - error) - tiny)
+    assert np.all(np.max(exact, axis=1) >= lower_max * (1.0 - error) - tiny)
+
+
+def test_screening_leaves_few_exact_values_at_500_samples(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On the recorded 500-sample run both batches' bounds exclude all but the first
+    points computed exactly: the margins are far below the gaps between the best point
+    and the rest."""
+    (case,) = cases(LONG_REFERENCE)
+    points = np.array(case["samples"], dtype=np.float64)
+    targets = np.array([benchmark_objective(point) for point in points])
+    posterior = fit_posterior(
+        points, targets, settings=LearningSettings(), random_state=np.random.RandomState(0)
+    )
+    exact: list[int] = []
+    plain_std = Posterior._std
+
+    def counted_std(self: Posterior, cross: np.ndarray) -> np.ndarray:
+        exact.append(len(cross))
+        return plain_std(self, cross)
+
+    monkeypatch.setattr(Posterior, "_std", counted_std)
+    rng = np.random.default_rng(7)
+    centre = points[int(np.argmax(targets))]
+    for batch in (
+        rng.random((10_000, points.shape[1])),
+        np.clip(centre + rng.normal(0.0, 1e-3, (10_000, points.shape[1])), 0.0, 1.0),
+    ):
+        exact.clear()
+        UpperConfidenceBound(posterior, 3.0).best(batch)
+        assert sum(exact) <= 2 * learning._FIRST_EXACT
+
+
+def test_screening_falls_back_to_double_precision_beyond_float32() -> None:
+    """A length scale that float32 cannot hold the scaled distances of uses the exact
+    kernel's bounds, with the same best point."""
+    rng = np.random.default_rng(3)
+    points = rng.random((8, 2))
+    posterior = fit_posterior(
+        points,
+        np.sin(points.sum(axis=1)),
+        settings=LearningSettings(length_scale=1e-17, length_scale_bounds=(1e-17, 1e-17)),
+        random_state=np.random.RandomState(0),
+    )
+    batch = rng.random((50, 2))
+    assert posterior._screening_bounds(batch, 3.0) is None
+    values = UpperConfidenceBound(posterior, 3.0).values(batch)
+    index, value = UpperConfidenceBound(posterior, 3.0).best(batch)
+    assert index == int(np.argmax(values))
+    assert value == pytest.approx(float(np.max(values)), abs=1e-12)
