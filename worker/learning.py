@@ -308,16 +308,21 @@ def _matern_and_slope(r: FloatArray, nu: float) -> tuple[FloatArray, FloatArray]
 
 _UNIT = 2.0**-24
 """float32's unit roundoff."""
-_KERNEL_ERROR = 32 * _UNIT + 1e-10
+_KERNEL_ERROR = 32 * _UNIT
 """Relative error of a single-precision Matérn value from its bounded argument: numpy's
 float32 ``exp`` is within 2.5 ulp (3.5 units of roundoff, measured over [-87.3, 0]), the
-polynomial and the square root's rounding within 9 more; 1e-10 covers the double-precision
-sums of up to 10^5 terms that the bounds are used in."""
+polynomial and the square root's rounding within 9 more."""
 _TINY = 1e-30
 """Above every Matérn value where float32's ``exp`` underflows (argument beyond 87:
 (1 + 87 + 87**2 / 3) e^-87 = 4e-35), where the relative error no longer holds."""
-_BLOCK_ROWS = 512
-"""Rows of a batch per single-precision block: 512 x 500 floats stay in the cache."""
+_CHUNK = 64
+"""Samples per single-precision partial sum of weighted kernel values."""
+_SUM_ERROR = (_CHUNK + 8) * _UNIT
+"""Relative error of those sums: non-negative terms, at most 63 roundings each in any
+order (exact zeros, the other chunks' columns, add none), weights rounded to float32,
+and the partial sums added in double precision."""
+_BLOCK_ENTRIES = 1 << 18
+"""Points x samples per single-precision block (1 MB of float32: it stays in the cache)."""
 _SMOOTHNESS_SCALE = {0.5: 1.0, 1.5: math.sqrt(3.0), 2.5: math.sqrt(5.0), math.inf: 1.0}
 """s = scale * r, the variable of each closed form (r itself for the squared exponential,
 whose form takes s^2)."""
@@ -347,27 +352,29 @@ def _single_matern(square: NDArray[np.float32], nu: float) -> NDArray[np.float32
     return value
 
 
-def _single_kernel_bounds(
-    points: FloatArray, train: FloatArray, length_scale: float, nu: float, weights: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray] | None:
-    """Single-precision kernel values between ``points`` and ``train``, as two bounds.
+@dataclass(frozen=True)
+class _SingleOperands:
+    """Augmented float32 rows whose products bound squared scaled distances
+    (``_single_operands``): ``below @ other <= s^2 <= above @ other``, entry by entry."""
 
-    Returns ``upper @ weights``, ``lower @ weights`` (double-precision sums) and the row
-    maxima of ``lower``, where ``upper``/``lower`` are computed Matérn values such that
-    every true kernel value k satisfies ``lower (1 - e) - t <= k <= upper (1 + e) + t``
-    with e = ``_KERNEL_ERROR`` and t = ``_TINY``; None when float32 cannot hold the scaled
-    distances.
+    below: NDArray[np.float32]
+    above: NDArray[np.float32]
+    other: NDArray[np.float32]
 
-    Why it holds: both sets are shifted to the batch's mean and scaled (a, b), rounded to
-    float32 (relative error u per coordinate, so |s - s'| <= 1.01 u (|a| + |b|) for the
-    distance s' of the rounded points), and s'^2 = |a|^2 + |b|^2 - 2 a.b is one float32
-    product of augmented vectors of K = d + 5 terms, whose rounding is at most
-    gamma_K (|a| + |b|)^2 in any summation order.  The product adds (or subtracts)
-    m (|a| + |b|)^2 with m = (K + 16) u, more than the rounding, the coordinates'
-    rounding and the square root's together, so its two results bound s^2 from above
-    and below, entry by entry (near pairs, whose s^2 is small, get a small margin).
-    Every closed form decreases in s, so the kernel of the upper square is a lower bound
-    and that of the lower square an upper bound, up to its own rounding (e).
+
+def _single_operands(
+    points: FloatArray, train: FloatArray, length_scale: float, nu: float
+) -> _SingleOperands | None:
+    """The operands of ``_single_kernels``; None when float32 cannot hold the distances.
+
+    Why the products bound s^2: both sets are shifted to the batch's mean and scaled (a,
+    b), rounded to float32 (relative error u per coordinate, so |s - s'| <= 1.01 u
+    (|a| + |b|) for the distance s' of the rounded points), and s'^2 = |a|^2 + |b|^2 -
+    2 a.b is one float32 product of augmented vectors of K = d + 5 terms, whose rounding
+    is at most gamma_K (|a| + |b|)^2 in any summation order.  The product adds (or
+    subtracts) m (|a| + |b|)^2 with m = (K + 16) u, more than that rounding, the
+    coordinates' and the square root's together: a margin of every entry's own (near
+    pairs, whose s^2 is small, get a small one).
     """
     origin = points.mean(axis=0)
     scale = _SMOOTHNESS_SCALE[nu] / length_scale
@@ -389,7 +396,6 @@ def _single_kernel_bounds(
     augmented[:, dims + 2] = 1.0
     augmented[:, dims + 3] = right_norm
     augmented[:, dims + 4] = right_norm * right_norm
-    other = augmented.T.copy()
     below = np.empty((len(points), dims + 5), dtype=np.float32)
     below[:, :dims] = left
     below[:, dims] = left_square
@@ -399,17 +405,22 @@ def _single_kernel_bounds(
     below[:, dims + 4] = -margin
     above = below.copy()
     above[:, dims + 2 :] *= -1.0
-    upper_sums = np.empty((len(points), weights.shape[1]))
-    lower_sums = np.empty((len(points), weights.shape[1]))
-    lower_max = np.empty(len(points))
-    for start in range(0, len(points), _BLOCK_ROWS):
-        rows = slice(start, start + _BLOCK_ROWS)
-        upper = _single_matern(below[rows] @ other, nu)
-        upper_sums[rows] = upper.astype(np.float64) @ weights
-        lower = _single_matern(above[rows] @ other, nu)
-        lower_sums[rows] = lower.astype(np.float64) @ weights
-        lower_max[rows] = np.max(lower, axis=1)
-    return upper_sums, lower_sums, lower_max
+    return _SingleOperands(below=below, above=above, other=augmented.T.copy())
+
+
+def _single_kernels(
+    operands: _SingleOperands, rows: slice, nu: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Single-precision Matérn values of ``rows`` x samples, an upper and a lower one.
+
+    Every true kernel value k satisfies ``lower (1 - e) - t <= k <= upper (1 + e) + t``
+    with e = ``_KERNEL_ERROR`` and t = ``_TINY``: every closed form decreases in s, so
+    the kernel of the lower bound of s^2 bounds k from above, that of the upper bound
+    from below, up to its own rounding.
+    """
+    upper = _single_matern(operands.below[rows] @ operands.other, nu)
+    lower = _single_matern(operands.above[rows] @ operands.other, nu)
+    return upper, lower
 
 
 @dataclass(frozen=True)
@@ -506,41 +517,59 @@ class Posterior:
         return upper
 
     @cached_property
-    def _signed_weights(self) -> FloatArray:
-        """The weights' positive parts and the negatives' magnitudes, as two columns."""
-        return np.stack([np.maximum(self.weights, 0.0), np.maximum(-self.weights, 0.0)], axis=1)
+    def _chunked_weights(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """The weights' positive parts and the negatives' magnitudes in float32, sample j
+        in column j // ``_CHUNK``: a product with them sums each chunk of samples."""
+        count = len(self.weights)
+        columns = np.arange(count) // _CHUNK
+        positive = np.zeros((count, int(columns[-1]) + 1), dtype=np.float32)
+        negative = np.zeros_like(positive)
+        positive[np.arange(count), columns] = np.maximum(self.weights, 0.0)
+        negative[np.arange(count), columns] = np.maximum(-self.weights, 0.0)
+        return positive, negative
 
     def _screening_bounds(self, points: FloatArray, kappa: float) -> FloatArray | None:
         """Upper bounds of mean + kappa std for every point, from single-precision kernels.
 
         The exact path spends its time on the distances and exponentials of all
-        points x samples; here both are single precision (``_single_kernel_bounds``: a
-        lower and an upper bound of every kernel value, proven), so a batch costs a
-        third of the exact values.  The mean is bounded by pairing each weight's sign
-        with the kernel bound that maximises its term (sums in double precision), the
-        standard deviation by the nearest sample's variance, 1 - k_j^2 / K_jj, from the
-        kernel's lower bound.  None when single precision cannot hold the scaled
-        distances (an extreme length scale); the caller then uses ``_double_bounds``.
+        points x samples; here both are single precision (``_single_kernels``: a lower
+        and an upper bound of every kernel value, proven), so a batch costs a third of
+        the exact values.  The mean is bounded by pairing each weight's sign with the
+        kernel bound that maximises its term, the standard deviation by the nearest
+        sample's variance, 1 - k_j^2 / K_jj, from the kernel's lower bound.  None when
+        single precision cannot hold the scaled distances (an extreme length scale); the
+        caller then uses ``_double_bounds``.
         """
-        bounds = _single_kernel_bounds(
-            points, self.train, self.length_scale, self.nu, self._signed_weights
-        )
-        if bounds is None:
+        operands = _single_operands(points, self.train, self.length_scale, self.nu)
+        if operands is None:
             return None
-        upper_sums, lower_sums, lower_max = bounds
-        # |k - computed| <= _KERNEL_ERROR * computed + _TINY for both computed bounds
-        grow, shrink = 1.0 + _KERNEL_ERROR, 1.0 - _KERNEL_ERROR
-        positive, negative = self._signed_weights.sum(axis=0)
+        positive, negative = self._chunked_weights
+        upper_sum = np.empty(len(points))
+        lower_sum = np.empty(len(points))
+        lower_max = np.empty(len(points))
+        block = max(1, _BLOCK_ENTRIES // len(self.weights))
+        for start in range(0, len(points), block):
+            rows = slice(start, start + block)
+            upper, lower = _single_kernels(operands, rows, self.nu)
+            upper_sum[rows] = np.sum(upper @ positive, axis=1, dtype=np.float64)
+            lower_sum[rows] = np.sum(lower @ negative, axis=1, dtype=np.float64)
+            lower_max[rows] = np.max(lower, axis=1)
+        # each true term within _KERNEL_ERROR (relative) and _TINY of its bound, and
+        # each sum within _SUM_ERROR of the exact sum of the computed terms
+        grow = (1.0 + _KERNEL_ERROR) * (1.0 + _SUM_ERROR)
+        shrink = (1.0 - _KERNEL_ERROR) * (1.0 - _SUM_ERROR)
+        tiny_positive = _TINY * float(np.sum(np.maximum(self.weights, 0.0)))
+        tiny_negative = _TINY * float(np.sum(np.maximum(-self.weights, 0.0)))
         mean = (
-            grow * upper_sums[:, 0]
-            + _TINY * positive
-            - np.maximum(shrink * lower_sums[:, 1] - _TINY * negative, 0.0)
+            grow * upper_sum + tiny_positive - np.maximum(shrink * lower_sum - tiny_negative, 0.0)
         )
-        nearest = np.maximum(shrink * lower_max - _TINY, 0.0)
+        nearest = np.maximum((1.0 - _KERNEL_ERROR) * lower_max - _TINY, 0.0)
         explained = nearest * nearest / (float(np.max(self._diagonal)) * (1.0 + 1e-12))
         variance_bound = np.clip(1.0 - explained, 0.0, 1.0)
-        upper: FloatArray = self.y_mean + self.y_std * (mean + kappa * np.sqrt(variance_bound))
-        return upper
+        upper_value: FloatArray = self.y_mean + self.y_std * (
+            mean + kappa * np.sqrt(variance_bound)
+        )
+        return upper_value
 
     def mean_std_gradients(self, point: FloatArray) -> tuple[float, float, FloatArray, FloatArray]:
         """Mean, standard deviation and their gradients at one point.

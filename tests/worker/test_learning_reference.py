@@ -111,15 +111,42 @@ def test_single_precision_kernel_bounds_hold(
         batch[0] = train[0]
     else:
         batch = rng.random((candidates, dims))
-    weights = np.eye(samples)
-    bounds = learning._single_kernel_bounds(batch, train, length_scale, nu, weights)
-    assert bounds is not None
-    upper, lower, lower_max = bounds
+    operands = learning._single_operands(batch, train, length_scale, nu)
+    assert operands is not None
+    upper, lower = learning._single_kernels(operands, slice(0, candidates), nu)
     exact = learning._matern(cdist(batch / length_scale, train / length_scale), nu)
     error, tiny = learning._KERNEL_ERROR, learning._TINY
     assert np.all(exact <= upper * (1.0 + error) + tiny)
     assert np.all(exact >= lower * (1.0 - error) - tiny)
-    assert np.all(np.max(exact, axis=1) >= lower_max * (1.0 - error) - tiny)
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    samples=st.integers(2, 200),
+    dims=st.integers(1, 8),
+    nu=st.sampled_from([0.5, 1.5, 2.5, math.inf]),
+    near=st.booleans(),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_screening_bounds_are_above_every_exact_value(
+    samples: int, dims: int, nu: float, near: bool, seed: int
+) -> None:
+    """The single-precision bounds of mean + kappa std are above the exact values (within
+    the slack the screening allows for the exact path's own rounding)."""
+    rng = np.random.default_rng(seed)
+    points = rng.random((samples, dims))
+    targets = np.sin(5.0 * points.sum(axis=1)) + rng.normal(0.0, 0.1, samples)
+    posterior = fit_posterior(
+        points, targets, settings=LearningSettings(nu=nu), random_state=np.random.RandomState(0)
+    )
+    if near:
+        batch = np.clip(points[0] + rng.normal(0.0, 1e-3, (300, dims)), 0.0, 1.0)
+    else:
+        batch = rng.random((300, dims))
+    upper = posterior._screening_bounds(batch, 3.0)
+    assert upper is not None
+    values = UpperConfidenceBound(posterior, 3.0).values(batch)
+    assert np.all(upper >= values - 1e-12 * posterior.y_std)
 
 
 def test_screening_leaves_few_exact_values_at_500_samples(monkeypatch: pytest.MonkeyPatch) -> None:
