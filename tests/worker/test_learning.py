@@ -146,6 +146,61 @@ def test_posterior_equals_the_regressors_prediction(nu: float) -> None:
         assert one_std == pytest.approx(s, abs=1e-9)
 
 
+@pytest.mark.parametrize("nu", [0.5, 1.5, 2.5, math.inf])
+@pytest.mark.parametrize("length_scale", [1e-3, 0.2, 5.0])
+def test_fit_kernel_is_skopts_bit_for_bit(nu: float, length_scale: float) -> None:
+    """The fit's kernel matrix and gradient are skopt's Matérn's, the same numbers: the
+    marginal likelihood's L-BFGS-B runs, which amplify any rounding, take its steps."""
+    rng = np.random.default_rng(5)
+    for samples, dims in ((1, 3), (2, 1), (40, 5), (120, 20)):
+        points = rng.random((samples, dims))
+        points[-1] = points[0]  # a repeated sample: a zero distance off the diagonal
+        expected = Matern(length_scale=length_scale, nu=nu)(points, eval_gradient=True)
+        kernel = learning._FitMatern(length_scale=length_scale, nu=nu)
+        got = kernel(points, eval_gradient=True)
+        assert np.array_equal(got[0], expected[0])
+        assert got[1].shape == expected[1].shape
+        assert np.array_equal(got[1], expected[1])
+        assert np.array_equal(kernel(points), Matern(length_scale=length_scale, nu=nu)(points))
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+@pytest.mark.parametrize(
+    ("samples", "dims", "nu", "bounds", "crowd"),
+    [
+        (60, 6, 2.5, (0.19, 0.21), 1e-3),
+        (250, 20, 2.5, (0.19, 0.21), 1e-3),
+        (40, 3, 1.5, (0.05, 2.0), 1e-3),
+        (40, 3, 0.5, (0.05, 2.0), 1e-3),
+        (40, 3, math.inf, (0.05, 2.0), 0.1),
+        (30, 4, 2.5, (0.2, 0.2), 1e-3),
+    ],
+)
+def test_fit_is_the_regressors_bit_for_bit(
+    samples: int, dims: int, nu: float, bounds: tuple[float, float], crowd: float
+) -> None:
+    """The fitted length scale, factor and weights are those of scikit-learn's regressor
+    with skopt's kernel, restarts drawn from the same generator, for every smoothness,
+    wide bounds (optima inside them) and a fixed length scale."""
+    rng = np.random.default_rng(9)
+    points = rng.random((samples, dims))
+    points[samples // 2 :] = points[0] + rng.normal(0.0, crowd, (samples - samples // 2, dims))
+    targets = np.sin(3.0 * points.sum(axis=1)) + 2.0
+    chosen = LearningSettings(nu=nu, length_scale=0.2, length_scale_bounds=bounds)
+    posterior = fitted(points, targets, chosen)
+    fixed = bounds[0] == bounds[1]
+    reference = GaussianProcessRegressor(
+        kernel=Matern(length_scale=0.2, length_scale_bounds="fixed" if fixed else bounds, nu=nu),
+        alpha=chosen.alpha,
+        normalize_y=True,
+        n_restarts_optimizer=chosen.n_restarts,
+        random_state=np.random.RandomState(0),
+    ).fit(points, targets)
+    assert posterior.length_scale == float(reference.kernel_.length_scale)
+    assert np.array_equal(posterior.chol, reference.L_)
+    assert np.array_equal(posterior.weights, np.ravel(reference.alpha_))
+
+
 @pytest.mark.parametrize("nu", [1.5, 2.5, math.inf])
 def test_gradients_match_finite_differences(nu: float) -> None:
     rng = np.random.default_rng(1)
