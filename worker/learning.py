@@ -97,24 +97,30 @@ Where this differs from the paper's code, deliberately
   the paper and centres on the latest of equal ones).
 
 Cost (``python -m robofarm.bench.learn``: optimizer milliseconds per sample over 30 samples,
-best of 3 runs, synthetic objective, one process on the shared 2-core machine at a load
-average of 3.7, so on a quiet core expect less)::
+best of 3 runs, synthetic objective, wall clock of one process on the shared 2-core
+machine, an AMD EPYC with AVX-512, at a load average of 1-2; before the single-precision
+screening and the fit's shortcuts in brackets, measured beside it)::
 
-    ==========  =========
+    ==========  ===========
     parameters  ms/sample
-    ==========  =========
-    2           35.1
-    6           39.7
-    12          37.0
-    20          37.1
-    ==========  =========
+    ==========  ===========
+    2           11.0 (12.5)
+    6           12.2 (14.6)
+    12          13.1 (14.7)
+    20          13.1 (14.4)
+    ==========  ===========
 
-The cost hardly depends on the dimension: per suggestion it is the GP fit (six
-one-dimensional L-BFGS-B runs on the marginal likelihood, about a third), the two
+The cost hardly depends on the dimension: at 30 samples a suggestion is mostly the two
 10,000-point batches and the ten L-BFGS-B runs on the acquisition (in 20 dimensions most
-random starts lie where the acquisition is flat and stop at once).  A 30-s trial under
-the ``paper`` preset costs 1.5-3 s of CPU, so the 5 % goal allows 75-150 ms per sample;
-``robofarm bench learn`` measures the ratio on a real robot under ``paper``.
+random starts lie where the acquisition is flat and stop at once), the fit a tenth.
+With the samples it grows (CPU seconds of one ``suggest`` after the first N samples of
+``tests/worker/learning_reference_500.json``, search seed 7, best of 5, the same
+session): 0.019 s at 30 (0.024 before), 0.027 at 100 (0.039), 0.044 at 250 (0.077),
+0.105 at 499 (0.180), 0.051 s on average over a 500-sample run (0.084); at 500 samples
+the fit is two thirds of it.  A 30-s trial of the bench robot under the ``paper`` preset
+costs 2.1 CPU seconds on this machine (3.7 on the previous one, under load), so the 5 %
+goal allows 105 ms per sample; ``robofarm bench learn`` measures the ratio on a real
+robot under ``paper``, at 30 and at 500 samples.
 """
 
 from __future__ import annotations
