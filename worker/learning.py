@@ -560,9 +560,13 @@ class Posterior:
         the exact values.  The mean is bounded by pairing each weight's sign with the
         kernel bound that maximises its term, the standard deviation by the nearest
         sample's variance, 1 - k_j^2 / K_jj, from the kernel's lower bound.  None when
-        single precision cannot hold the scaled distances (an extreme length scale); the
-        caller then uses ``_double_bounds``.
+        single precision cannot hold the scaled distances (an extreme length scale) or the
+        weights (beyond 1e30: a nearly singular kernel matrix); the caller then uses
+        ``_double_bounds``.  Terms that fall below float32's normal range err by less than
+        1e-44 each, far below the screening's slack.
         """
+        if not float(np.max(np.abs(self.weights))) <= 1e30:
+            return None
         operands = _single_operands(points, self.train, self.length_scale, self.nu)
         if operands is None:
             return None

@@ -17,6 +17,7 @@ the learner before and after the single-precision screening).
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -199,6 +200,8 @@ def test_screening_falls_back_to_double_precision_beyond_float32() -> None:
     )
     batch = rng.random((50, 2))
     assert posterior._screening_bounds(batch, 3.0) is None
+    huge = dataclasses.replace(posterior, weights=np.full(8, 1e31), length_scale=0.2)
+    assert huge._screening_bounds(batch, 3.0) is None
     values = UpperConfidenceBound(posterior, 3.0).values(batch)
     index, value = UpperConfidenceBound(posterior, 3.0).best(batch)
     assert index == int(np.argmax(values))
