@@ -26,7 +26,9 @@ Gaussian process: skopt's ``Matern`` in the scikit-learn regressor that
 ``skopt.learning.GaussianProcessRegressor`` extends, whose ``fit`` is the
 marginal-likelihood fit bayes_opt runs.  skopt's subclass adds only the inverse of the
 kernel matrix for its own ``predict`` (two n x n x n products per fit, 20 ms at 500
-samples), which nothing here reads, so the fit is scikit-learn's own.
+samples), which nothing here reads, so the fit is scikit-learn's regressor's, step by
+step and expression for expression (``fit_posterior``), with skopt's kernel computing
+its matrix and gradient once per pair (``_FitMatern``): the same numbers, bit for bit.
 skopt's ``Optimizer`` itself cannot be configured as the paper: its ``"lbfgs"``
 acquisition optimiser starts L-BFGS from the best sampled points (not from 10 random
 ones), works in its own transformed space, and has no place for step 3; it also draws
@@ -51,15 +53,33 @@ gradient against finite differences.
 What grows with the samples, and what is done about it
 ------------------------------------------------------
 At 500 samples (the post-hoc phase, the budget study) each likelihood evaluation of the
-fit factors and inverts a 500 x 500 matrix, and each 10,000-point batch needs a
-triangular solve against it (10,000 x 500 x 500 / 2 products).  Two shortcuts leave
-every suggestion as it was (``tests/worker/test_learning_reference.py`` compares whole
-runs with ones recorded before them, to 1e-9): the fit's L-BFGS-B runs share their
-likelihood values (``_RememberingLbfgs``: most runs end on the same bound of the
-length scale), and a batch's best point is found with the exact standard deviation
-computed only for the points whose cheap upper bound can still beat the best exact value
-(``Posterior.best_ucb``).  The rest, the fit's remaining evaluations, the kernel values
-of both batches and the L-BFGS-B runs on the acquisition, still grows with the samples.
+fit factors and inverts a 500 x 500 matrix, and each 10,000-point batch needs the
+kernel values of every point against every sample (5 million distances and
+exponentials) and a triangular solve against the factor (10,000 x 500 x 500 / 2
+products).  Every suggestion must stay what it was to the last bit in practice, not
+only to 1e-9: L-BFGS-B amplifies rounding (a different float64 ``exp``, numpy's AVX-512
+one instead of libm's, moves the 6th suggestion of a 20-parameter run by 8e-6 and every
+later one by up to 1), so the posterior, its gradient and the fit's likelihood values
+are computed with scikit-learn's arithmetic, and only work whose result is thrown away
+or only compared is cut:
+
+* the fit's L-BFGS-B runs share their likelihood values (``_Likelihood``: most runs
+  end on the same bound of the length scale), the chosen length scale's factor is the
+  fitted one (scikit-learn factors it again), and the kernel matrix and gradient are
+  computed once per pair (``_FitMatern``, bit for bit skopt's);
+* a batch's best point (``Posterior.best_ucb``) gets exact values only where an upper
+  bound can still beat the best exact value: the bounds come from single-precision
+  distances and exponentials with a proven margin (``_single_kernels``; a third of the
+  exact kernel's cost), and the exact values, from the points' own kernel rows, are
+  computed for a few dozen points at 500 samples.
+
+``tests/worker/test_learning_reference.py`` compares whole runs with ones recorded before
+these shortcuts, to 1e-9; ``tests/worker/test_learning.py`` the fit's kernel and the fit
+with skopt's and scikit-learn's, bit for bit.  What still grows is the fit: seven
+likelihood evaluations of a factor and an n x n inverse each (scikit-learn's
+``cho_solve`` of the identity, whose rounding a cheaper inverse would change), about
+two thirds of a suggestion at 500 samples; then the batches' single-precision passes
+(a quarter) and the L-BFGS-B runs on the acquisition.
 
 Where this differs from the paper's code, deliberately
 ------------------------------------------------------
@@ -77,24 +97,30 @@ Where this differs from the paper's code, deliberately
   the paper and centres on the latest of equal ones).
 
 Cost (``python -m robofarm.bench.learn``: optimizer milliseconds per sample over 30 samples,
-best of 3 runs, synthetic objective, one process on the shared 2-core machine at a load
-average of 3.7, so on a quiet core expect less)::
+best of 3 runs, synthetic objective, wall clock of one process on the shared 2-core
+machine, an AMD EPYC with AVX-512, at a load average of 1-2; before the single-precision
+screening and the fit's shortcuts in brackets, measured beside it)::
 
-    ==========  =========
+    ==========  ===========
     parameters  ms/sample
-    ==========  =========
-    2           35.1
-    6           39.7
-    12          37.0
-    20          37.1
-    ==========  =========
+    ==========  ===========
+    2           11.0 (12.5)
+    6           12.2 (14.6)
+    12          13.1 (14.7)
+    20          13.1 (14.4)
+    ==========  ===========
 
-The cost hardly depends on the dimension: per suggestion it is the GP fit (six
-one-dimensional L-BFGS-B runs on the marginal likelihood, about a third), the two
+The cost hardly depends on the dimension: at 30 samples a suggestion is mostly the two
 10,000-point batches and the ten L-BFGS-B runs on the acquisition (in 20 dimensions most
-random starts lie where the acquisition is flat and stop at once).  A 30-s trial under
-the ``paper`` preset costs 1.5-3 s of CPU, so the 5 % goal allows 75-150 ms per sample;
-``robofarm bench learn`` measures the ratio on a real robot under ``paper``.
+random starts lie where the acquisition is flat and stop at once), the fit a tenth.
+With the samples it grows (CPU seconds of one ``suggest`` after the first N samples of
+``tests/worker/learning_reference_500.json``, search seed 7, best of 5, the same
+session): 0.019 s at 30 (0.024 before), 0.027 at 100 (0.039), 0.044 at 250 (0.077),
+0.105 at 499 (0.180), 0.051 s on average over a 500-sample run (0.084); at 500 samples
+the fit is two thirds of it.  A 30-s trial of the bench robot under the ``paper`` preset
+costs 2.1 CPU seconds on this machine (3.7 on the previous one, under load), so the 5 %
+goal allows 105 ms per sample; ``robofarm bench learn`` measures the ratio on a real
+robot under ``paper``, at 30 and at 500 samples.
 """
 
 from __future__ import annotations
@@ -102,7 +128,6 @@ from __future__ import annotations
 import math
 import numbers
 import time
-import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import cache, cached_property
@@ -110,12 +135,10 @@ from typing import Protocol
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_triangular
+from scipy.linalg import cho_solve, cholesky, solve_triangular
 from scipy.linalg.blas import dtrsv
 from scipy.optimize import minimize
-from scipy.spatial.distance import cdist
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.gaussian_process import GaussianProcessRegressor
+from scipy.spatial.distance import cdist, pdist, squareform
 from skopt.learning.gaussian_process.kernels import Matern
 from threadpoolctl import ThreadpoolController
 
@@ -306,6 +329,125 @@ def _matern_and_slope(r: FloatArray, nu: float) -> tuple[FloatArray, FloatArray]
     return e, -e
 
 
+# --- single-precision bounds of kernel values (``Posterior._screening_bounds``) ----------
+
+_UNIT = 2.0**-24
+"""float32's unit roundoff."""
+_KERNEL_ERROR = 32 * _UNIT
+"""Relative error of a single-precision Matérn value from its bounded argument: numpy's
+float32 ``exp`` is within 2.5 ulp (3.5 units of roundoff, measured over [-87.3, 0]), the
+polynomial and the square root's rounding within 9 more."""
+_TINY = 1e-30
+"""Above every Matérn value where float32's ``exp`` underflows (argument beyond 87:
+(1 + 87 + 87**2 / 3) e^-87 = 4e-35), where the relative error no longer holds."""
+_CHUNK = 64
+"""Samples per single-precision partial sum of weighted kernel values."""
+_SUM_ERROR = (_CHUNK + 8) * _UNIT
+"""Relative error of those sums: non-negative terms, at most 63 roundings each in any
+order (exact zeros, the other chunks' columns, add none), weights rounded to float32,
+and the partial sums added in double precision."""
+_BLOCK_ENTRIES = 1 << 18
+"""Points x samples per single-precision block (1 MB of float32: it stays in the cache)."""
+_SMOOTHNESS_SCALE = {0.5: 1.0, 1.5: math.sqrt(3.0), 2.5: math.sqrt(5.0), math.inf: 1.0}
+"""s = scale * r, the variable of each closed form (r itself for the squared exponential,
+whose form takes s^2)."""
+
+
+def _single_matern(square: NDArray[np.float32], nu: float) -> NDArray[np.float32]:
+    """Matérn correlation of ``square`` = s^2 (``_SMOOTHNESS_SCALE``), in single precision,
+    overwriting ``square``; negative squares (rounding) count as 0."""
+    np.maximum(square, 0.0, out=square)
+    if nu == math.inf:
+        square *= np.float32(-0.5)
+        return np.exp(square, out=square)
+    s = np.sqrt(square)
+    if nu == 0.5:
+        np.negative(s, out=s)
+        return np.exp(s, out=s)
+    if nu == 1.5:
+        value = s + np.float32(1.0)
+    else:
+        value = square
+        value *= np.float32(1.0 / 3.0)
+        value += s
+        value += np.float32(1.0)
+    np.negative(s, out=s)
+    np.exp(s, out=s)
+    value *= s
+    return value
+
+
+@dataclass(frozen=True)
+class _SingleOperands:
+    """Augmented float32 rows whose products bound squared scaled distances
+    (``_single_operands``): ``below @ other <= s^2 <= above @ other``, entry by entry."""
+
+    below: NDArray[np.float32]
+    above: NDArray[np.float32]
+    other: NDArray[np.float32]
+
+
+def _single_operands(
+    points: FloatArray, train: FloatArray, length_scale: float, nu: float
+) -> _SingleOperands | None:
+    """The operands of ``_single_kernels``; None when float32 cannot hold the distances.
+
+    Why the products bound s^2: both sets are shifted to the batch's mean and scaled (a,
+    b), rounded to float32 (relative error u per coordinate, so |s - s'| <= 1.01 u
+    (|a| + |b|) for the distance s' of the rounded points), and s'^2 = |a|^2 + |b|^2 -
+    2 a.b is one float32 product of augmented vectors of K = d + 5 terms, whose rounding
+    is at most gamma_K (|a| + |b|)^2 in any summation order.  The product adds (or
+    subtracts) m (|a| + |b|)^2 with m = (K + 16) u, more than that rounding, the
+    coordinates' and the square root's together: a margin of every entry's own (near
+    pairs, whose s^2 is small, get a small one).
+    """
+    origin = points.mean(axis=0)
+    scale = _SMOOTHNESS_SCALE[nu] / length_scale
+    left = ((points - origin) * scale).astype(np.float32)
+    right = ((train - origin) * scale).astype(np.float32)
+    left_square = np.einsum("ij,ij->i", left.astype(np.float64), left.astype(np.float64))
+    right_square = np.einsum("ij,ij->i", right.astype(np.float64), right.astype(np.float64))
+    left_norm = np.sqrt(left_square) * (1.0 + 1e-12)
+    right_norm = np.sqrt(right_square) * (1.0 + 1e-12)
+    reach = (float(np.max(left_norm)) + float(np.max(right_norm))) ** 2
+    if not math.isfinite(reach) or reach > 1e30:
+        return None
+    dims = points.shape[1]
+    margin = (dims + 5 + 16) * _UNIT
+    augmented = np.empty((len(right), dims + 5), dtype=np.float32)
+    augmented[:, :dims] = -2.0 * right
+    augmented[:, dims] = 1.0
+    augmented[:, dims + 1] = right_square
+    augmented[:, dims + 2] = 1.0
+    augmented[:, dims + 3] = right_norm
+    augmented[:, dims + 4] = right_norm * right_norm
+    below = np.empty((len(points), dims + 5), dtype=np.float32)
+    below[:, :dims] = left
+    below[:, dims] = left_square
+    below[:, dims + 1] = 1.0
+    below[:, dims + 2] = -margin * left_norm * left_norm
+    below[:, dims + 3] = -2.0 * margin * left_norm
+    below[:, dims + 4] = -margin
+    above = below.copy()
+    above[:, dims + 2 :] *= -1.0
+    return _SingleOperands(below=below, above=above, other=augmented.T.copy())
+
+
+def _single_kernels(
+    operands: _SingleOperands, rows: slice, nu: float
+) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+    """Single-precision Matérn values of ``rows`` x samples, an upper and a lower one.
+
+    Every true kernel value k satisfies ``lower (1 - e) - t <= k <= upper (1 + e) + t``
+    with e = ``_KERNEL_ERROR`` and t = ``_TINY``: every closed form decreases in s, so
+    the kernel of the lower bound of s^2 bounds k from above, that of the upper bound
+    from below, up to its own rounding.
+    """
+    upper = _single_matern(operands.below[rows] @ operands.other, nu)
+    lower = _single_matern(operands.above[rows] @ operands.other, nu)
+    return upper, lower
+
+
 @dataclass(frozen=True)
 class Posterior:
     """The GP's predictions in the fitness unit, vectorised, with an exact gradient.
@@ -356,23 +498,18 @@ class Posterior:
         that value: what ``argmax`` of ``mean_std``'s values gives, at a fraction of its
         cost.
 
-        The standard deviation is the costly part (a triangular solve of every point
-        against all n samples: 10,000 x 500 x 500 / 2 products at 500 samples).  It is
-        bounded from above cheaply: conditioning on fewer samples can only leave more
-        variance, so the variance given only the nearest sample, 1 - k_j^2 / K_jj, is an
-        upper bound, and so is 1 - |k|^2 / lambda_max(K), since k^T K^-1 k >=
-        |k|^2 / lambda_max.  Points far from every sample, most of a random batch in 20
-        dimensions, have both bounds within rounding of their exact value.  The exact
-        value (``mean_std``'s arithmetic, same mean, same solve) is computed for the
-        points of highest bound until no point left has a bound within ``slack`` of the
-        best exact value; the points skipped cannot be the maximum.
+        Every point gets a cheap upper bound of its value (``_screening_bounds``: single
+        precision with a proven margin; ``_double_bounds`` where single precision cannot
+        hold the distances).  The exact value (``mean_std``'s arithmetic on those points'
+        own kernel rows) is computed for the points of highest bound until no point left
+        has a bound within ``slack`` of the best exact value; the points skipped cannot be
+        the maximum.  At 500 samples the best point of either batch lies some 1e-3 standard
+        deviations above every other (measured on the recorded 500-sample run), far beyond
+        the margins, so a few dozen points get exact values.
         """
-        cross = self._cross(points)
-        mean = self.y_mean + self.y_std * (cross @ self.weights)
-        nearest = np.max(cross * cross / self._diagonal, axis=1)
-        spread = np.einsum("ij,ij->i", cross, cross) / self._largest_eigenvalue_bound
-        variance_bound = np.clip(1.0 - np.maximum(nearest, spread), 0.0, 1.0)
-        upper = mean + kappa * (self.y_std * np.sqrt(variance_bound))
+        upper = self._screening_bounds(points, kappa)
+        if upper is None:
+            upper = self._double_bounds(points, kappa)
         # rounding of the exact path is far below this; a larger slack only costs time
         slack = 1e-9 * self.y_std * (1.0 + kappa)
         order = np.argsort(-upper, kind="stable")
@@ -380,12 +517,88 @@ class Posterior:
         values = np.full(len(points), -np.inf)
         chunk = order[:_FIRST_EXACT]
         while chunk.size:
-            values[chunk] = mean[chunk] + kappa * self._std(cross[chunk])
+            cross = self._cross(points[chunk])
+            mean = self.y_mean + self.y_std * (cross @ self.weights)
+            values[chunk] = mean + kappa * self._std(cross)
             done[chunk] = True
             best_value = float(np.max(values))
             chunk = np.flatnonzero(~done & (upper >= best_value - slack))
         best_index = int(np.argmax(values))
         return best_index, float(values[best_index])
+
+    def _double_bounds(self, points: FloatArray, kappa: float) -> FloatArray:
+        """Upper bounds of mean + kappa std from the exact kernel values.
+
+        Conditioning on fewer samples can only leave more variance, so the variance given
+        only the nearest sample, 1 - k_j^2 / K_jj, is an upper bound, and so is
+        1 - |k|^2 / lambda_max(K), since k^T K^-1 k >= |k|^2 / lambda_max.
+        """
+        cross = self._cross(points)
+        mean = self.y_mean + self.y_std * (cross @ self.weights)
+        nearest = np.max(cross * cross / self._diagonal, axis=1)
+        spread = np.einsum("ij,ij->i", cross, cross) / self._largest_eigenvalue_bound
+        variance_bound = np.clip(1.0 - np.maximum(nearest, spread), 0.0, 1.0)
+        upper: FloatArray = mean + kappa * (self.y_std * np.sqrt(variance_bound))
+        return upper
+
+    @cached_property
+    def _chunked_weights(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """The weights' positive parts and the negatives' magnitudes in float32, sample j
+        in column j // ``_CHUNK``: a product with them sums each chunk of samples."""
+        count = len(self.weights)
+        columns = np.arange(count) // _CHUNK
+        positive = np.zeros((count, int(columns[-1]) + 1), dtype=np.float32)
+        negative = np.zeros_like(positive)
+        positive[np.arange(count), columns] = np.maximum(self.weights, 0.0)
+        negative[np.arange(count), columns] = np.maximum(-self.weights, 0.0)
+        return positive, negative
+
+    def _screening_bounds(self, points: FloatArray, kappa: float) -> FloatArray | None:
+        """Upper bounds of mean + kappa std for every point, from single-precision kernels.
+
+        The exact path spends its time on the distances and exponentials of all
+        points x samples; here both are single precision (``_single_kernels``: a lower
+        and an upper bound of every kernel value, proven), so a batch costs a third of
+        the exact values.  The mean is bounded by pairing each weight's sign with the
+        kernel bound that maximises its term, the standard deviation by the nearest
+        sample's variance, 1 - k_j^2 / K_jj, from the kernel's lower bound.  None when
+        single precision cannot hold the scaled distances (an extreme length scale) or the
+        weights (beyond 1e30: a nearly singular kernel matrix); the caller then uses
+        ``_double_bounds``.  Terms that fall below float32's normal range err by less than
+        1e-44 each, far below the screening's slack.
+        """
+        if not float(np.max(np.abs(self.weights))) <= 1e30:
+            return None
+        operands = _single_operands(points, self.train, self.length_scale, self.nu)
+        if operands is None:
+            return None
+        positive, negative = self._chunked_weights
+        upper_sum = np.empty(len(points))
+        lower_sum = np.empty(len(points))
+        lower_max = np.empty(len(points))
+        block = max(1, _BLOCK_ENTRIES // len(self.weights))
+        for start in range(0, len(points), block):
+            rows = slice(start, start + block)
+            upper, lower = _single_kernels(operands, rows, self.nu)
+            upper_sum[rows] = np.sum(upper @ positive, axis=1, dtype=np.float64)
+            lower_sum[rows] = np.sum(lower @ negative, axis=1, dtype=np.float64)
+            lower_max[rows] = np.max(lower, axis=1)
+        # each true term within _KERNEL_ERROR (relative) and _TINY of its bound, and
+        # each sum within _SUM_ERROR of the exact sum of the computed terms
+        grow = (1.0 + _KERNEL_ERROR) * (1.0 + _SUM_ERROR)
+        shrink = (1.0 - _KERNEL_ERROR) * (1.0 - _SUM_ERROR)
+        tiny_positive = _TINY * float(np.sum(np.maximum(self.weights, 0.0)))
+        tiny_negative = _TINY * float(np.sum(np.maximum(-self.weights, 0.0)))
+        mean = (
+            grow * upper_sum + tiny_positive - np.maximum(shrink * lower_sum - tiny_negative, 0.0)
+        )
+        nearest = np.maximum((1.0 - _KERNEL_ERROR) * lower_max - _TINY, 0.0)
+        explained = nearest * nearest / (float(np.max(self._diagonal)) * (1.0 + 1e-12))
+        variance_bound = np.clip(1.0 - explained, 0.0, 1.0)
+        upper_value: FloatArray = self.y_mean + self.y_std * (
+            mean + kappa * np.sqrt(variance_bound)
+        )
+        return upper_value
 
     def mean_std_gradients(self, point: FloatArray) -> tuple[float, float, FloatArray, FloatArray]:
         """Mean, standard deviation and their gradients at one point.
@@ -413,6 +626,76 @@ class Posterior:
         return mean, self.y_std * std, mean_grad, std_grad
 
 
+def _condensed_gradient(squares: FloatArray, values: FloatArray, nu: float) -> FloatArray:
+    """scikit-learn's Matérn gradient in log length scale, on the condensed distances.
+
+    ``squares`` are the squared scaled distances (``pdist(X / l) ** 2``), ``values`` the
+    kernel's; every expression is scikit-learn's own, in its order, so each entry is the
+    same number, computed once per pair instead of twice.
+    """
+    if nu == 0.5:
+        denominator = np.sqrt(squares)
+        divided = np.zeros_like(squares)
+        np.divide(squares, denominator, out=divided, where=denominator != 0)
+        gradient: FloatArray = values * divided
+    elif nu == 1.5:
+        gradient = 3 * squares * np.exp(-np.sqrt(3 * squares))
+    elif nu == 2.5:
+        root = np.sqrt(5 * squares)
+        gradient = 5.0 / 3.0 * squares * (root + 1) * np.exp(-root)
+    else:
+        gradient = squares * values
+    return gradient
+
+
+class _FitMatern(Matern):  # type: ignore[misc]  # skopt is untyped
+    """skopt's Matérn whose kernel matrix with gradient, the fit's, costs half as much.
+
+    scikit-learn computes the gradient on the square matrix (every pair twice, and a
+    second ``pdist`` of nothing but its squares); this computes each entry once, on the
+    condensed distances, with scikit-learn's expressions, and spreads it with
+    ``squareform``: the matrix and the gradient are the same numbers, bit for bit
+    (``tests/worker/test_learning.py``), so the fit takes exactly its steps.  Anything
+    else (fixed or anisotropic length scales, other nu, ``Y``) is skopt's own code.
+    """
+
+    def __call__(
+        self, X: FloatArray, Y: FloatArray | None = None, eval_gradient: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
+        nu = float(self.nu)
+        if (
+            Y is not None
+            or not eval_gradient
+            or self.anisotropic
+            or self.hyperparameter_length_scale.fixed
+            or nu not in SUPPORTED_NU
+        ):
+            result: FloatArray | tuple[FloatArray, FloatArray] = super().__call__(
+                X, Y, eval_gradient
+            )
+            return result
+        X = np.atleast_2d(X)
+        dists = pdist(X / np.squeeze(self.length_scale).astype(float), metric="euclidean")
+        if nu == 0.5:
+            values = np.exp(-dists)
+        elif nu == 1.5:
+            scaled = dists * math.sqrt(3)
+            values = (1.0 + scaled) * np.exp(-scaled)
+        elif nu == 2.5:
+            scaled = dists * math.sqrt(5)
+            values = (1.0 + scaled + scaled**2 / 3.0) * np.exp(-scaled)
+        else:
+            values = np.exp(-(dists**2) / 2.0)
+        kernel = squareform(values)
+        np.fill_diagonal(kernel, 1)
+        gradient = squareform(_condensed_gradient(dists**2, values, nu))[:, :, np.newaxis]
+        return kernel, gradient
+
+    def matrix(self, X: FloatArray) -> FloatArray:
+        """The kernel matrix alone: skopt's."""
+        return np.asarray(super().__call__(X), dtype=np.float64)
+
+
 def _standardisation(targets: FloatArray) -> tuple[float, float]:
     """Mean and spread as scikit-learn's ``normalize_y`` computes them (tiny spread -> 1)."""
     spread = float(np.std(targets))
@@ -421,38 +704,103 @@ def _standardisation(targets: FloatArray) -> tuple[float, float]:
     return float(np.mean(targets)), spread
 
 
-class _RememberingLbfgs:
-    """scikit-learn's own hyperparameter optimiser, remembering the likelihood's values.
+class _Likelihood:
+    """scikit-learn's negative log marginal likelihood and its gradient, remembered.
 
-    The regressor runs L-BFGS-B (``scipy.optimize.minimize``, as its ``"fmin_l_bfgs_b"``
-    does) from the initial length scale and from each restart, and every run evaluates
-    the negative log marginal likelihood and its gradient at the points it visits: one
-    Cholesky factor and one n x n inverse each, half of a suggestion's time at 500
-    samples.  The paper's bounds are 5 % wide and the optimum mostly lies on one of them,
-    so most runs end by evaluating that same bound; the values are deterministic, so each
-    one is computed once per fit and handed out again (copied) when a later run asks for
-    the same length scale.  The runs take exactly the steps they take without it.
+    The fit runs L-BFGS-B from the initial length scale and from each restart, and every
+    run evaluates the likelihood at the points it visits: one Cholesky factor and one
+    n x n inverse each, most of a suggestion's time at 500 samples.  The paper's bounds
+    are 5 % wide and the optimum mostly lies on one of them, so most runs end by
+    evaluating that same bound; the values are deterministic, so each one is computed
+    once per fit and handed out again (copied) when a later run asks for the same length
+    scale, and the factor of the chosen one is the fitted factor (scikit-learn computes
+    it once more).  The arithmetic is ``GaussianProcessRegressor.log_marginal_likelihood``'s,
+    expression for expression (its identity matrix made once), so the runs take exactly
+    the steps they take in scikit-learn.
     """
 
-    def __init__(self) -> None:
-        self._seen: dict[bytes, tuple[float, FloatArray]] = {}
+    def __init__(self, kernel: _FitMatern, points: FloatArray, targets: FloatArray, jitter: float):
+        self._kernel = kernel
+        self._points = points
+        self._targets = targets[:, np.newaxis]
+        self._jitter = jitter
+        self._identity = np.eye(len(points))
+        self._seen: dict[bytes, tuple[float, FloatArray, FloatArray | None]] = {}
 
-    def __call__(
-        self,
-        objective: Callable[[FloatArray], tuple[float, FloatArray]],
-        initial_theta: FloatArray,
-        bounds: FloatArray,
-    ) -> tuple[FloatArray, float]:
-        def remembered(theta: FloatArray) -> tuple[float, FloatArray]:
-            key = np.asarray(theta, dtype=np.float64).tobytes()
-            if key not in self._seen:
-                value, gradient = objective(theta)
-                self._seen[key] = (value, np.array(gradient, dtype=np.float64))
-            value, gradient = self._seen[key]
-            return value, gradient.copy()
+    def __call__(self, theta: FloatArray) -> tuple[float, FloatArray]:
+        key = np.asarray(theta, dtype=np.float64).tobytes()
+        if key not in self._seen:
+            self._seen[key] = self._evaluate(theta)
+        value, gradient, _ = self._seen[key]
+        return value, gradient.copy()
 
-        outcome = minimize(remembered, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds)
-        return np.asarray(outcome.x, dtype=np.float64), float(outcome.fun)
+    def factor(self, theta: FloatArray) -> FloatArray | None:
+        """The Cholesky factor computed at ``theta``, if it was evaluated and succeeded."""
+        remembered = self._seen.get(np.asarray(theta, dtype=np.float64).tobytes())
+        return None if remembered is None else remembered[2]
+
+    def _evaluate(self, theta: FloatArray) -> tuple[float, FloatArray, FloatArray | None]:
+        self._kernel.theta = theta
+        K, K_gradient = self._kernel(self._points, eval_gradient=True)
+        K[np.diag_indices_from(K)] += self._jitter
+        try:
+            L = cholesky(K, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            return math.inf, -np.zeros_like(theta), None
+        alpha = cho_solve((L, True), self._targets, check_finite=False)
+        log_likelihood_dims = -0.5 * np.einsum("ik,ik->k", self._targets, alpha)
+        log_likelihood_dims -= np.log(np.diag(L)).sum()
+        log_likelihood_dims -= K.shape[0] / 2 * np.log(2 * np.pi)
+        log_likelihood = log_likelihood_dims.sum(axis=-1)
+        inner_term = np.einsum("ik,jk->ijk", alpha, alpha)
+        K_inv = cho_solve((L, True), self._identity, check_finite=False)
+        inner_term -= K_inv[..., np.newaxis]
+        gradient_dims = 0.5 * np.einsum("ijl,jik->kl", inner_term, K_gradient)
+        gradient = gradient_dims.sum(axis=-1)
+        return -float(log_likelihood), -np.array(gradient, dtype=np.float64), L
+
+
+def _fitted_factor(
+    points: FloatArray,
+    standardised: FloatArray,
+    *,
+    settings: LearningSettings,
+    jitter: float,
+    random_state: np.random.RandomState,
+) -> tuple[float, FloatArray, FloatArray]:
+    """Length scale, lower Cholesky factor and weights as ``GaussianProcessRegressor.fit``
+    computes them (its steps in its order, restarts drawn from ``random_state`` as it
+    draws them); raises ``LinAlgError`` where it does, on the final factor."""
+    low, high = settings.length_scale_bounds
+    kernel = _FitMatern(
+        length_scale=settings.length_scale,
+        length_scale_bounds="fixed" if low == high else (low, high),
+        nu=settings.nu,
+    )
+    likelihood = _Likelihood(kernel, points, standardised, jitter)
+    if kernel.n_dims > 0:
+        bounds = kernel.bounds
+        optima = [_lbfgs(likelihood, kernel.theta, bounds)]
+        for _ in range(settings.n_restarts):
+            optima.append(
+                _lbfgs(likelihood, random_state.uniform(bounds[:, 0], bounds[:, 1]), bounds)
+            )
+        kernel.theta = optima[int(np.argmin([value for _, value in optima]))][0]
+    factor = likelihood.factor(kernel.theta)
+    if factor is None:
+        K = kernel.matrix(points)
+        K[np.diag_indices_from(K)] += jitter
+        factor = cholesky(K, lower=True, check_finite=False)
+    weights = cho_solve((factor, True), standardised, check_finite=False)
+    return float(kernel.length_scale), factor, weights
+
+
+def _lbfgs(
+    likelihood: _Likelihood, initial_theta: FloatArray, bounds: FloatArray
+) -> tuple[FloatArray, float]:
+    """One L-BFGS-B run, as the regressor's ``"fmin_l_bfgs_b"`` runs it."""
+    outcome = minimize(likelihood, initial_theta, method="L-BFGS-B", jac=True, bounds=bounds)
+    return np.asarray(outcome.x, dtype=np.float64), float(outcome.fun)
 
 
 def fit_posterior(
@@ -465,39 +813,28 @@ def fit_posterior(
     """Fit the length scale by marginal likelihood (bayes_opt's GP) and return the posterior.
 
     ``random_state`` draws the restarts of the fit, as the regressor's ``random_state``
-    does in bayes_opt; it is advanced by every call.
+    does in bayes_opt; it is advanced by every call.  The fit is scikit-learn's
+    regressor's, step by step (``_fitted_factor``; ``tests/worker/test_learning.py``
+    compares the two bit for bit).
     """
-    low, high = settings.length_scale_bounds
-    kernel_bounds: tuple[float, float] | str = "fixed" if low == high else (low, high)
     jitters = (settings.alpha, *(j for j in JITTER_LADDER if j > settings.alpha))
+    y_mean, y_std = _standardisation(targets)
+    train = np.array(points, dtype=np.float64)
+    standardised = (np.asarray(targets, dtype=np.float64) - y_mean) / y_std
     failure: np.linalg.LinAlgError | None = None
     for jitter in jitters:
-        regressor = GaussianProcessRegressor(
-            kernel=Matern(
-                length_scale=settings.length_scale,
-                length_scale_bounds=kernel_bounds,
-                nu=settings.nu,
-            ),
-            alpha=jitter,
-            optimizer=_RememberingLbfgs(),
-            normalize_y=True,
-            n_restarts_optimizer=settings.n_restarts,
-            random_state=random_state,
-        )
         try:
-            with warnings.catch_warnings():
-                # "close to the bound": expected, the paper's bounds are 5 % wide.
-                warnings.simplefilter("ignore", ConvergenceWarning)
-                regressor.fit(points, targets)
+            length_scale, factor, weights = _fitted_factor(
+                train, standardised, settings=settings, jitter=jitter, random_state=random_state
+            )
         except np.linalg.LinAlgError as error:
             failure = error
             continue
-        y_mean, y_std = _standardisation(targets)
         return Posterior(
-            train=np.array(regressor.X_train_, dtype=np.float64),
-            weights=np.array(regressor.alpha_, dtype=np.float64).ravel(),
-            chol=np.asfortranarray(regressor.L_, dtype=np.float64),
-            length_scale=float(regressor.kernel_.length_scale),
+            train=train,
+            weights=np.array(weights, dtype=np.float64).ravel(),
+            chol=np.asfortranarray(factor, dtype=np.float64),
+            length_scale=length_scale,
             nu=settings.nu,
             y_mean=y_mean,
             y_std=y_std,
