@@ -8,11 +8,10 @@ would move every later one, so whole runs are compared, to 1e-9.
 
 The recordings hold for the float64 ``exp`` they were made with, libm's, which numpy uses
 on a CPU without AVX-512.  With AVX-512 numpy has an ``exp`` of its own, different in the
-last bit for a few per cent of arguments; L-BFGS-B on the acquisition amplifies that to
-8e-6 by the 6th sample of the 20-parameter run (and to 1 later), so there the recorded
-comparisons fail whatever the learner does, while the same runs with numpy's ``exp``
-replaced by ``math.exp`` reproduce the recordings exactly (checked on an AMD EPYC, for
-the learner before and after the single-precision screening).
+last bit for a few per cent of arguments, which L-BFGS-B on the acquisition amplifies to
+8e-6 by the 6th sample of the 20-parameter run (and to 1 later); so robofarm keeps numpy
+off those loops on every machine (``robofarm.worker.numerics``), and the recordings hold on
+an AVX-512 CPU too (checked on an AMD EPYC).
 """
 
 from __future__ import annotations
