@@ -60,9 +60,9 @@ products).  Every suggestion must stay what it was to the last bit in practice, 
 only to 1e-9: L-BFGS-B amplifies rounding (a different float64 ``exp``, numpy's AVX-512
 one instead of libm's, moves the 6th suggestion of a 20-parameter run by 8e-6 and every
 later one by up to 1, which is why ``worker.numerics`` keeps numpy off it), so the
-posterior, its gradient and the fit's likelihood values
-are computed with scikit-learn's arithmetic, and only work whose result is thrown away
-or only compared is cut:
+posterior, its gradient and the fit's likelihood values are computed with
+scikit-learn's arithmetic, and only work whose result is thrown away or only compared
+is cut:
 
 * the fit's L-BFGS-B runs share their likelihood values (``_Likelihood``: most runs
   end on the same bound of the length scale), the chosen length scale's factor is the
