@@ -25,7 +25,7 @@ from skopt.learning import GaussianProcessRegressor
 from skopt.learning.gaussian_process.kernels import Matern
 
 from robofarm.bench.learn import benchmark_objective
-from robofarm.worker import learning
+from robofarm.worker import gp_fit, learning
 from robofarm.worker.learning import (
     LearningResult,
     LearningSettings,
@@ -156,7 +156,7 @@ def test_fit_kernel_is_skopts_bit_for_bit(nu: float, length_scale: float) -> Non
         points = rng.random((samples, dims))
         points[-1] = points[0]  # a repeated sample: a zero distance off the diagonal
         expected = Matern(length_scale=length_scale, nu=nu)(points, eval_gradient=True)
-        kernel = learning._FitMatern(length_scale=length_scale, nu=nu)
+        kernel = gp_fit._FitMatern(length_scale=length_scale, nu=nu)
         got = kernel(points, eval_gradient=True)
         assert np.array_equal(got[0], expected[0])
         assert got[1].shape == expected[1].shape

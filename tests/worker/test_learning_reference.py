@@ -29,13 +29,14 @@ from hypothesis import strategies as st
 from scipy.spatial.distance import cdist
 
 from robofarm.bench.learn import benchmark_objective
-from robofarm.worker import learning
+from robofarm.worker import kernels
 from robofarm.worker.learning import (
     LearningSettings,
     Posterior,
     UpperConfidenceBound,
     fit_posterior,
 )
+from robofarm.worker.posterior import FIRST_EXACT
 from tests.worker.learning_reference import LONG_REFERENCE, REFERENCE, run_case
 
 TOLERANCE = 1e-9
@@ -119,11 +120,11 @@ def test_single_precision_kernel_bounds_hold(
         batch[0] = train[0]
     else:
         batch = rng.random((candidates, dims))
-    operands = learning._single_operands(batch, train, length_scale, nu)
+    operands = kernels.single_operands(batch, train, length_scale, nu)
     assert operands is not None
-    upper, lower = learning._single_kernels(operands, slice(0, candidates), nu)
-    exact = learning._matern(cdist(batch / length_scale, train / length_scale), nu)
-    error, tiny = learning._KERNEL_ERROR, learning._TINY
+    upper, lower = kernels.single_kernels(operands, slice(0, candidates), nu)
+    exact = kernels.matern(cdist(batch / length_scale, train / length_scale), nu)
+    error, tiny = kernels.KERNEL_ERROR, kernels.TINY
     assert np.all(exact <= upper * (1.0 + error) + tiny)
     assert np.all(exact >= lower * (1.0 - error) - tiny)
 
@@ -183,7 +184,7 @@ def test_screening_leaves_few_exact_values_at_500_samples(monkeypatch: pytest.Mo
     ):
         exact.clear()
         UpperConfidenceBound(posterior, 3.0).best(batch)
-        assert sum(exact) <= 2 * learning._FIRST_EXACT
+        assert sum(exact) <= 2 * FIRST_EXACT
 
 
 def test_screening_falls_back_to_double_precision_beyond_float32() -> None:
