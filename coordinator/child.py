@@ -27,7 +27,7 @@ from collections.abc import Iterator, Sequence
 from multiprocessing.connection import Connection
 from multiprocessing.process import BaseProcess
 
-from robofarm.coordinator.dispatch import SINGLE_THREAD_ENV, one_at_a_time
+from robofarm.coordinator.dispatch import TASK_ENV, one_at_a_time
 from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
 
 POLL_SECONDS = 0.2
@@ -62,10 +62,10 @@ class ChildProcessDispatcher:
             return self._connection
         self._kill()
         ours, theirs = self._context.Pipe(duplex=True)
-        saved = {name: os.environ.get(name) for name in SINGLE_THREAD_ENV}
+        saved = {name: os.environ.get(name) for name in TASK_ENV}
         # One CPU for the child, as for a Ray worker: BLAS pools of its own would take the
         # server's core too. Set here, the spawned interpreter inherits it.
-        os.environ.update(SINGLE_THREAD_ENV)
+        os.environ.update(TASK_ENV)
         try:
             process = self._context.Process(
                 target=_serve_tasks, args=(theirs,), name="robofarm-evaluator", daemon=True

@@ -18,6 +18,7 @@ from typing import Any, Protocol, runtime_checkable
 from robofarm.coordinator.errors import FarmError
 from robofarm.coordinator.physics import PhysicsGate, no_match, node_resources, task_resources
 from robofarm.coordinator.rayenv import apply_cluster_env
+from robofarm.worker import numerics
 from robofarm.worker.stack import OtherPhysicsError, current
 from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
 
@@ -98,10 +99,14 @@ class LocalDispatcher:
 
 
 # One thread per task: a task is one CPU, and BLAS/OpenMP pools would fight over it.
-SINGLE_THREAD_ENV = {
+# And numpy's loops and OpenBLAS's kernel pinned (``worker.numerics``) from the worker
+# process's start: a task's arguments reach it through pickle, which imports numpy before
+# robofarm could pin it, on any node, however it was started (a bare ``ray start`` too).
+TASK_ENV = {
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
+    **numerics.pinned_env(),
 }
 
 
@@ -250,7 +255,7 @@ class RayDispatcher:
             apply_cluster_env(os.environ)
             caller_sigterm = signal.getsignal(signal.SIGTERM)
             address = address or os.environ.get("RAY_ADDRESS") or None
-            runtime_env = {"env_vars": SINGLE_THREAD_ENV}
+            runtime_env = {"env_vars": TASK_ENV}
             if address is None:
                 # Embedded: a local Ray of this machine's (or num_cpus) CPUs, on loopback,
                 # advertising this machine's physics as a node of a farm does.

@@ -11,6 +11,12 @@ x86-64-v3 loops everywhere, through numpy's own switch, ``NPY_DISABLE_CPU_FEATUR
 before numpy is first imported (``robofarm/__init__``, inherited by every process robofarm
 starts: Ray's nodes and workers, the API, containers). ``check`` refuses to learn in a
 process where numpy was imported before robofarm could set it.
+
+OpenBLAS, under numpy and SciPy, chooses its kernels by the CPU as well, and its kernels
+for a newer CPU sum in another order: the same learning run differed at its second
+suggestion (1e-14) on this project's AMD EPYC between a process with
+``OPENBLAS_CORETYPE=Haswell`` in its environment and one without. So its kernel (Haswell's,
+x86-64-v3) and the cache size its blocking is cut for are set the same way.
 """
 
 from __future__ import annotations
@@ -19,11 +25,25 @@ import os
 import platform
 import sys
 
-__all__ = ["DISABLED", "ENV", "NumericsError", "check", "pin"]
+__all__ = ["BLAS_ENV", "DISABLED", "ENV", "NumericsError", "check", "pin", "pinned_env"]
 
 ENV = "NPY_DISABLE_CPU_FEATURES"
 DISABLED = "X86_V4 AVX512_ICL AVX512_SPR"
 """numpy's x86 feature groups above x86-64-v3 (numpy 2.4's names)."""
+BLAS_ENV = {"OPENBLAS_CORETYPE": "Haswell", "OPENBLAS_L2_SIZE": "512"}
+"""OpenBLAS's kernel and the L2 size (KB) it blocks for, the same on every x86 machine."""
+
+
+def pinned_env() -> dict[str, str]:
+    """Every variable ``pin`` sets, with its value: for processes started elsewhere (a Ray
+    worker of a node robofarm did not start), which must have them before numpy loads."""
+    if platform.machine() not in _X86:
+        return {}
+    return {ENV: os.environ.get(ENV, DISABLED)} | {
+        key: os.environ.get(key, value) for key, value in BLAS_ENV.items()
+    }
+
+
 _X86 = ("x86_64", "AMD64")
 
 
@@ -35,6 +55,8 @@ def pin() -> None:
     """Set numpy's switch for this process and its children, unless the user set it."""
     if platform.machine() in _X86:
         os.environ.setdefault(ENV, DISABLED)
+        for key, value in BLAS_ENV.items():
+            os.environ.setdefault(key, value)
 
 
 def check() -> None:
