@@ -48,6 +48,8 @@ class Backlog:
     """Jobs not ended yet (only when the work is every queued run and job)."""
     evaluations: int
     """Evaluations recorded so far, by every run and job of the work."""
+    progress: Mapping[int, db.JobProgress]
+    """Each job's progress, by its id."""
 
     @property
     def empty(self) -> bool:
@@ -74,6 +76,7 @@ def backlog(sessions: db.SessionFactory, study: int | None) -> Backlog:
         jobs=tuple(j for j in jobs if j.status not in db.TERMINAL_RUN_STATUSES),
         evaluations=sum(r.evaluations for r in runs)
         + sum(p.evaluations for p in progress.values()),
+        progress=progress,
     )
 
 

@@ -294,7 +294,7 @@ def run_node(
         return 1
     # The address Ray would pick, made explicit: the head's own driver (`robofarm serve`)
     # must connect under the IP its raylet registered with.
-    node_ip = node_ip_address or _default_node_ip()
+    node_ip = node_ip_address or this_node_ip()
     argv = ray_start_argv(
         head=head,
         address=address,
@@ -331,12 +331,8 @@ def run_node(
             signal.signal(signum, handler)
 
 
-def node_ip() -> str:
+def this_node_ip() -> str:
     """The address other nodes reach this machine at, as Ray itself picks it."""
-    return _default_node_ip()
-
-
-def _default_node_ip() -> str:
     from ray.util import get_node_ip_address
 
     return str(get_node_ip_address())  # type: ignore[no-untyped-call]

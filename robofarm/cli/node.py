@@ -35,7 +35,7 @@ def cmd_node(args: argparse.Namespace) -> int:
         print(shell_exports())
         return 0
     if args.role == "ip":
-        print(node.node_ip())
+        print(node.this_node_ip())
         return 0
     serve_argv: list[str] | None = None
     runs: int | None = args.concurrent_runs

@@ -26,7 +26,6 @@ from robofarm.cli.common import (
 
 if TYPE_CHECKING:
     from robofarm.coordinator.allocation import Backlog
-    from robofarm.db import SessionFactory
 
 __all__ = ["add_parsers"]
 
@@ -54,19 +53,14 @@ def _fingerprints(left: Backlog) -> tuple[str, ...]:
     return tuple(sorted(f for f in found if f is not None))
 
 
-def _jobs_left(left: Backlog, sessions: SessionFactory) -> tuple[int, float | None]:
+def _jobs_left(left: Backlog) -> tuple[int, float | None]:
     """The jobs' evaluations still to come and their CPU seconds (None: a rate unknown)."""
-    from robofarm import db
     from robofarm.worker.presets import estimated_trial_seconds
 
-    if not left.jobs:
-        return 0, 0.0
-    with sessions() as session:
-        progress = db.job_progress(session, [j.id for j in left.jobs])
     evaluations = 0
     seconds: float | None = 0.0
     for job in left.jobs:
-        p = progress[job.id]
+        p = left.progress[job.id]
         count = max(0, p.max_evaluations - p.evaluations)
         evaluations += count
         physics, duration = job.config.get("physics"), job.config.get("duration")
@@ -133,7 +127,7 @@ def cmd_slurm(args: argparse.Namespace) -> int:
     except SlurmError as error:
         raise UsageError(str(error)) from None
     runs = runs_left_cost(left.runs)
-    job_evaluations, job_seconds = _jobs_left(left, sessions)
+    job_evaluations, job_seconds = _jobs_left(left)
     evaluations = runs.evaluations + job_evaluations
     seconds = None if job_seconds is None else runs.cpu_seconds + job_seconds
     hours = cpu_hours(evaluations, None if seconds is None else seconds / max(1, evaluations))
