@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 from robofarm.coordinator.errors import FarmError
+from robofarm.coordinator.node import ensure_local_token
 from robofarm.coordinator.physics import PhysicsGate, no_match, node_resources, task_resources
 from robofarm.coordinator.rayenv import apply_cluster_env
 from robofarm.worker import numerics
@@ -260,6 +261,7 @@ class RayDispatcher:
                 # Embedded: a local Ray of this machine's (or num_cpus) CPUs, on loopback,
                 # advertising this machine's physics as a node of a farm does.
                 here = current(native_filter=False)
+                ensure_local_token(os.environ)
                 ray.init(
                     runtime_env=runtime_env,
                     log_to_driver=False,

@@ -19,7 +19,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from types import FrameType
 
@@ -49,6 +49,33 @@ def write_token(path: Path) -> None:
         raise NodeError(f"--out: {path} exists; every node of a cluster must share one token")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w", encoding="ascii") as handle:
+        handle.write(new_token() + "\n")
+
+
+def default_token_path() -> Path:
+    """Where Ray looks for a token when neither variable names one (``~/.ray/auth_token``)."""
+    return Path.home() / ".ray" / "auth_token"
+
+
+def ensure_local_token(environ: Mapping[str, str]) -> None:
+    """Give a machine's embedded Ray the token Ray would make for it, without Ray's log line.
+
+    Ray writes ``~/.ray/auth_token`` itself when a process starts a cluster with no token,
+    but says so on standard error in its C++ log format, the first time only: a user's first
+    ``robofarm run`` printed a line no later run prints, amid robofarm's own. This writes the
+    same file, in Ray's format, where neither variable names a token and the file is missing.
+    """
+    if environ.get(TOKEN_ENV, "").strip() or environ.get(TOKEN_PATH_ENV, "").strip():
+        return
+    path = default_token_path()
+    if path.exists():
+        return
+    path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except FileExistsError:  # another process made it meanwhile: that one is Ray's token
+        return
     with os.fdopen(fd, "w", encoding="ascii") as handle:
         handle.write(new_token() + "\n")
 

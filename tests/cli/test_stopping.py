@@ -43,9 +43,11 @@ def _lease(url: str, run_id: int) -> tuple[str, str | None]:
         engine.dispose()
 
 
-def _signal_after_a_robot(url: str, args: list[str], signum: int) -> tuple[int, str]:
-    """Start ``robofarm *args``, send ``signum`` once a robot of its run has a result;
-    its exit code and standard error."""
+def _signal_after_a_robot(
+    url: str, args: list[str], signum: int, *, home: Path | None = None
+) -> tuple[int, str]:
+    """Start ``robofarm *args`` (with ``home`` as HOME if given), send ``signum`` once a
+    robot of its run has a result; its exit code and standard error."""
     engine = db.make_engine(url)
     db.migrate(engine)  # as the command does: the test may look before it has
     engine.dispose()
@@ -55,6 +57,7 @@ def _signal_after_a_robot(url: str, args: list[str], signum: int) -> tuple[int, 
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
+        env=None if home is None else {**os.environ, "HOME": str(home)},
     )
     deadline = time.monotonic() + 180
     while _finished_robots(url) <= before:
@@ -140,12 +143,19 @@ def test_sigterm_stops_a_run_on_ray_without_ray_s_crash_report(
     tmp_path: Path, reference: dict[str, Any]
 ) -> None:
     """Under Ray, SIGTERM ran ray.init's handler (sys.exit) after Ray's C++ failure handler
-    printed ``*** SIGTERM received`` and a stack; now it is one line, and Ray is shut down."""
+    printed ``*** SIGTERM received`` and a stack; now it is one line, and Ray is shut down.
+
+    In a new HOME, as on a machine's first run: Ray's own making of ``~/.ray/auth_token``
+    logged a line of its own there, so the output was not the two lines of every later run.
+    """
     url = f"sqlite:///{tmp_path / 'a.sqlite'}"
     args = ["run", "--json", "--seed", "5", "--db", url, *SETS]
-    code, stderr = _signal_after_a_robot(url, args, signal.SIGTERM)
+    home = tmp_path / "home"
+    home.mkdir()
+    code, stderr = _signal_after_a_robot(url, args, signal.SIGTERM, home=home)
     _check_stopped(url, 1, signal.SIGTERM, code, stderr, flags="")
-    assert len(stderr.splitlines()) == 2 and stderr.startswith("run 1 created;")
+    assert len(stderr.splitlines()) == 2 and stderr.startswith("run 1 created;"), stderr
+    assert len((home / ".ray" / "auth_token").read_text().strip()) == 64
     out = run_cli("resume", "1", "--local", "--json", "--db", url)
     assert out.returncode == 0, out.stderr
     assert dump_run_at(url, 1) == reference
