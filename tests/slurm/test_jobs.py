@@ -259,3 +259,65 @@ def _leases(url: str, study: int) -> list[tuple[int, str]]:
         ).all()
     engine.dispose()
     return [(int(r[0]), str(r[1])) for r in rows]
+
+
+QUEUED_SETTINGS = {
+    "population_size": 8,
+    "offspring_size": 8,
+    "tournament_size": 2,
+    "generations": 8,
+    "physics": "fast",
+    "duration": 2.0,
+    "learning_budget": 4,
+}
+"""Two runs of these, seeds 3 and 4: about half a minute of work on this machine."""
+
+
+def _queue_runs(url: str, workdir: Path, env: dict[str, str]) -> list[int]:
+    sets = [f"--set={key}={value}" for key, value in QUEUED_SETTINGS.items()]
+    return [
+        int(
+            _robofarm(
+                "run", "--queue-only", "--seed", seed, "--db", url, *sets, cwd=workdir, env=env
+            )
+        )
+        for seed in ("3", "4")
+    ]
+
+
+def test_the_queued_work_runs_as_one_job(
+    slurm: SlurmCluster, database: str, tmp_path: Path
+) -> None:
+    """``robofarm slurm --queued``: the job drives every queued run of the database to its
+    end, and each equals the same run driven by one local coordinator."""
+    here = {k: v for k, v in os.environ.items() if not k.startswith(("RAY_", "SLURM_"))}
+    local = f"sqlite:///{tmp_path / 'reference.sqlite'}"
+    expected_runs = _queue_runs(local, tmp_path, here)
+    _robofarm(
+        "coordinator", "--local", "--once", "--db", local, cwd=tmp_path, env=here, timeout=600
+    )
+    runs = _queue_runs(database, tmp_path, slurm.env)
+    argv = ["slurm", "--queued", "--db", database, "--cpus-per-node", "2"]
+    argv += ["--tasks-per-node", "2", "--submit", "--force", "--time", "10:00"]
+    job = _robofarm(*argv, cwd=tmp_path, env=slurm.env)
+    state, _ = slurm.wait_until_ended(job, timeout=900)
+    log = (tmp_path / f"robofarm-queued-{job}.log").read_text(errors="replace")
+    assert state == "COMPLETED", log[-4000:]
+    assert "robofarm slurm-drive: done:" in log, log[-4000:]
+    for run, expected in zip(runs, expected_runs, strict=True):
+        dump = dump_run_at(database, run)
+        assert dump["run"]["status"] == "finished", log[-4000:]
+        assert dump == dump_run_at(local, expected), f"run {run} differs from the local run"
+    assert _leases_of(database, runs) == []
+    assert _processes_of(job) == []
+
+
+def _leases_of(url: str, runs: list[int]) -> list[int]:
+    engine = create_engine(url, poolclass=NullPool)
+    with engine.connect() as conn:
+        rows = conn.execute(
+            text("SELECT id FROM runs WHERE lease_owner IS NOT NULL AND id = ANY(:ids)"),
+            {"ids": runs},
+        ).all()
+    engine.dispose()
+    return [int(r[0]) for r in rows]
