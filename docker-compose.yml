@@ -49,6 +49,8 @@ x-robofarm: &robofarm
     RAY_health_check_failure_threshold: "5"
     # Debian's Python 3.11.x in the image joins hosts' 3.11.y (coordinator/rayenv.py).
     RAY_DEFAULT_PYTHON_VERSION_MATCH_LEVEL: minor
+    # A node stops at once on SIGTERM, not after Ray Serve's 30-s drain (coordinator/rayenv.py).
+    RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S: "0"
 
 services:
   postgres:

@@ -48,7 +48,16 @@ VERSION_ENV: Mapping[str, str] = {
     "RAY_DEFAULT_PYTHON_VERSION_MATCH_LEVEL": "minor",
 }
 
-CLUSTER_ENV: Mapping[str, str] = {**NETWORK_ENV, **SECURITY_ENV, **VERSION_ENV}
+# On SIGTERM, Ray 2.61's `ray start --block` drains its node for up to 30 s before stopping
+# it, so that Ray Serve's replicas can move first. A robofarm task (a robot's trials) outlasts
+# any such wait and is retried on another node anyway, so the drain only delayed every stop:
+# each requeue of a Slurm job by its KillWait (the node's processes waited for SIGKILL), a
+# `docker compose stop` past its grace, a node stopped by hand.
+SHUTDOWN_ENV: Mapping[str, str] = {
+    "RAY_GRACEFUL_SHUTDOWN_DRAIN_TIMEOUT_S": "0",
+}
+
+CLUSTER_ENV: Mapping[str, str] = {**NETWORK_ENV, **SECURITY_ENV, **VERSION_ENV, **SHUTDOWN_ENV}
 
 
 def apply_cluster_env(environ: MutableMapping[str, str]) -> None:

@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 import os
+import signal
 import stat
+import subprocess
+import time
 from pathlib import Path
 
-from tests.conftest import run_cli
+import pytest
+
+from tests.conftest import robofarm_command, run_cli
 
 
 def _env(**extra: str) -> dict[str, str]:
@@ -111,3 +116,47 @@ def test_ip_prints_the_address_other_nodes_reach_this_machine_at() -> None:
     out = run_cli("node", "ip")
     assert out.returncode == 0, out.stderr
     ipaddress.ip_address(out.stdout.strip())  # one address, nothing else
+
+
+def _processes_naming(text: str) -> list[str]:
+    """Every process whose command line contains ``text``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if entry.name.isdigit() and text in cmdline:
+            found.append(f"{entry.name}: {cmdline[:120]}")
+    return found
+
+
+@pytest.mark.ray
+def test_a_node_stops_on_sigterm_without_rays_drain(tmp_path: Path) -> None:
+    """Ray's ``ray start --block`` drained its node for 30 s on SIGTERM (for Ray Serve) and
+    every stop, a Slurm job's requeue among them, waited that long; now the node and every
+    process it started end at once, and exit 0."""
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    temp = tmp_path / "ray"
+    node = subprocess.Popen(
+        [*robofarm_command(), "node", "head", "--port", "26479", "--num-cpus", "1",
+         "--temp-dir", str(temp)],
+        env=_env(RAY_AUTH_TOKEN_PATH=str(token)),
+        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+    )  # fmt: skip
+    assert node.stdout is not None
+    lines = []
+    for line in node.stdout:  # until Ray's ready line
+        lines.append(line)
+        if "Ray runtime started" in line:
+            break
+    assert node.poll() is None, "".join(lines)
+    stopping = time.monotonic()
+    node.send_signal(signal.SIGTERM)
+    rest, _ = node.communicate(timeout=60)
+    took = time.monotonic() - stopping
+    assert node.returncode == 0, rest
+    assert "Draining" not in rest, rest
+    assert took < 20, f"{took:.1f} s to stop: {rest[-2000:]}"  # the drain alone is 30 s
+    assert _processes_naming(str(temp)) == []
