@@ -136,6 +136,26 @@ def check_port_free(port: int) -> None:
             ) from None
 
 
+UNIX_SOCKET_PATH = 107
+"""Linux's limit on an AF_UNIX socket's path (``sun_path`` less its terminating NUL)."""
+RAY_SOCKET_SUFFIX = len("/session_2026-12-24_09-03-46_129292_4194304/sockets/plasma_store")
+"""The longest path Ray puts a socket at under its temp dir (a session's, with a 7-digit
+process id: ``plasma_store`` is the longest of its socket names)."""
+
+
+def check_temp_dir(temp_dir: str) -> None:
+    """Ray puts its sockets under ``--temp-dir`` and fails after starting, with a traceback,
+    when their paths pass Linux's limit: say so before starting it."""
+    longest = len(os.fsencode(temp_dir.rstrip("/"))) + RAY_SOCKET_SUFFIX
+    if longest > UNIX_SOCKET_PATH:
+        room = UNIX_SOCKET_PATH - RAY_SOCKET_SUFFIX
+        raise NodeError(
+            f"--temp-dir {temp_dir}: too long for Ray's sockets under it (paths of up to "
+            f"{longest} bytes, Linux allows {UNIX_SOCKET_PATH}); give one of at most {room} "
+            f"bytes, e.g. /tmp/robofarm-ray"
+        )
+
+
 def ray_executable() -> str:
     beside = Path(sys.executable).with_name("ray")
     if beside.exists():
@@ -307,6 +327,8 @@ def run_node(
     other physics does not join (``NOT_JOINED``), a head of other physics starts without
     CPUs (the farm still needs its head), each saying why in one line."""
     env = node_environment()
+    if temp_dir:
+        check_temp_dir(temp_dir)
     refusal = physics_refusal(physics)
     if refusal is not None:
         if not head:

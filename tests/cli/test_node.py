@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import stat
 import subprocess
+import tempfile
 import time
 from pathlib import Path
 
@@ -138,7 +140,7 @@ def test_a_node_stops_on_sigterm_without_rays_drain(tmp_path: Path) -> None:
     process it started end at once, and exit 0."""
     token = tmp_path / "t"
     token.write_text("ab" * 32)
-    temp = tmp_path / "ray"
+    temp = Path(tempfile.mkdtemp(prefix="rf-", dir="/tmp"))  # Ray's sockets go under it
     node = subprocess.Popen(
         [*robofarm_command(), "node", "head", "--port", "26479", "--num-cpus", "1",
          "--temp-dir", str(temp)],
@@ -160,3 +162,14 @@ def test_a_node_stops_on_sigterm_without_rays_drain(tmp_path: Path) -> None:
     assert "Draining" not in rest, rest
     assert took < 20, f"{took:.1f} s to stop: {rest[-2000:]}"  # the drain alone is 30 s
     assert _processes_naming(str(temp)) == []
+    shutil.rmtree(temp, ignore_errors=True)
+
+
+def test_a_temp_dir_too_long_for_rays_sockets_is_one_line(tmp_path: Path) -> None:
+    token = tmp_path / "t"
+    token.write_text("ab" * 32)
+    env = _env(RAY_AUTH_TOKEN_PATH=str(token))
+    out = run_cli("node", "head", "--port", "26481", "--temp-dir", "/tmp/" + "x" * 60, env=env)
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.count("\n") == 1 and "--temp-dir" in out.stderr and "107" in out.stderr
+    assert not (Path("/tmp") / ("x" * 60)).exists()

@@ -51,7 +51,7 @@ T = TypeVar("T")
 NODES = """
 import json, ray
 ray.init(address="auto", logging_level="ERROR")
-print(json.dumps(sorted(n["NodeManagerHostname"] for n in ray.nodes() if n["Alive"])))
+print("alive:", json.dumps(sorted(n["NodeManagerHostname"] for n in ray.nodes() if n["Alive"])))
 """
 
 
@@ -75,7 +75,13 @@ def _get(url: str, token: str | None = None) -> Any:
 
 
 def _alive_nodes(farm: ComposeFarm) -> list[str]:
-    names: list[str] = json.loads(farm.python(NODES).strip().splitlines()[-1])
+    """The hostnames of the cluster's live nodes. Ray may print warnings around them (a
+    node marked dead, e.g. the killed worker's: "raylet has lagging heartbeats ..."), so
+    the line is found by its prefix, not by its place."""
+    lines = farm.python(NODES).splitlines()
+    found = [line.removeprefix("alive: ") for line in lines if line.startswith("alive: ")]
+    assert len(found) == 1, lines
+    names: list[str] = json.loads(found[0])
     return names
 
 
