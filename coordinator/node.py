@@ -48,6 +48,11 @@ def write_token(path: Path) -> None:
     if path.exists():
         raise NodeError(f"--out: {path} exists; every node of a cluster must share one token")
     path.parent.mkdir(parents=True, exist_ok=True)
+    _create_token_file(path)
+
+
+def _create_token_file(path: Path) -> None:
+    """A new token at ``path``, readable by its owner only; FileExistsError if one is there."""
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
     with os.fdopen(fd, "w", encoding="ascii") as handle:
         handle.write(new_token() + "\n")
@@ -73,11 +78,9 @@ def ensure_local_token(environ: Mapping[str, str]) -> None:
         return
     path.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
     try:
-        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+        _create_token_file(path)
     except FileExistsError:  # another process made it meanwhile: that one is Ray's token
         return
-    with os.fdopen(fd, "w", encoding="ascii") as handle:
-        handle.write(new_token() + "\n")
 
 
 def check_token(environ: dict[str, str]) -> None:

@@ -206,7 +206,7 @@ def test_a_cancelled_job_loses_nothing_and_a_new_one_finishes_on_its_physics_onl
     assert slurm.job_state(first)[1] == 0  # not requeued
     assert "every lease released" in log and "not requeued" in log, log[-3000:]
     assert total // 2 <= _evaluations(database, study) < total
-    assert _leases(database, study) == []
+    assert _leases(database, runs) == []
     for run in runs:  # what was recorded is whole: each robot's samples once
         dump = dump_run_at(database, run)
         done_robots = [r for r in dump["robots"] if r["status"] == "done"]
@@ -248,14 +248,15 @@ def _evaluations(url: str, study: int) -> int:
     return int(count)
 
 
-def _leases(url: str, study: int) -> list[tuple[int, str]]:
+def _leases(url: str, runs: list[int]) -> list[tuple[int, str]]:
+    """The leases still held on any of ``runs``: (run, owner)."""
     engine = create_engine(url, poolclass=NullPool)
     with engine.connect() as conn:
         rows = conn.execute(
             text(
-                "SELECT id, lease_owner FROM runs WHERE study_id = :s AND lease_owner IS NOT NULL"
+                "SELECT id, lease_owner FROM runs WHERE lease_owner IS NOT NULL AND id = ANY(:ids)"
             ),
-            {"s": study},
+            {"ids": runs},
         ).all()
     engine.dispose()
     return [(int(r[0]), str(r[1])) for r in rows]
@@ -308,16 +309,5 @@ def test_the_queued_work_runs_as_one_job(
         dump = dump_run_at(database, run)
         assert dump["run"]["status"] == "finished", log[-4000:]
         assert dump == dump_run_at(local, expected), f"run {run} differs from the local run"
-    assert _leases_of(database, runs) == []
+    assert _leases(database, runs) == []
     assert _processes_of(job) == []
-
-
-def _leases_of(url: str, runs: list[int]) -> list[int]:
-    engine = create_engine(url, poolclass=NullPool)
-    with engine.connect() as conn:
-        rows = conn.execute(
-            text("SELECT id FROM runs WHERE lease_owner IS NOT NULL AND id = ANY(:ids)"),
-            {"ids": runs},
-        ).all()
-    engine.dispose()
-    return [int(r[0]) for r in rows]
