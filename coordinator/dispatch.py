@@ -19,6 +19,7 @@ from robofarm.coordinator.errors import FarmError
 from robofarm.coordinator.node import ensure_local_token
 from robofarm.coordinator.physics import PhysicsGate, no_match, node_resources, task_resources
 from robofarm.coordinator.rayenv import apply_cluster_env
+from robofarm.coordinator.stops import Stops, run_farm_task
 from robofarm.worker import numerics
 from robofarm.worker.stack import OtherPhysicsError, current
 from robofarm.worker.task import TaskRequest, TaskResult, failed_result, run_task
@@ -240,6 +241,7 @@ class RayDispatcher:
         in_flight_per_cpu: int = 1,
         wait_timeout: float = 1.0,
         slots: CpuSlots | None = None,
+        stops: Stops | None = None,
     ) -> None:
         import ray
 
@@ -291,7 +293,8 @@ class RayDispatcher:
             self._owns_cluster = True
             _restore_sigterm(caller_sigterm)
         self._max_retries = max_retries
-        self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_task)
+        self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_farm_task)
+        self._stops = stops if stops is not None else Stops(ray)
         self._in_flight_per_cpu = in_flight_per_cpu
         self._shared = slots is not None
         # Shared: look for results more often, so a slot another run frees is used soon.
@@ -315,6 +318,7 @@ class RayDispatcher:
             max_retries=self._max_retries,
             in_flight_per_cpu=self._in_flight_per_cpu,
             slots=self.slots,
+            stops=self._stops,
         )
 
     def capacity(self) -> int:
@@ -446,10 +450,11 @@ class RayDispatcher:
 
     def _give_way(self, count: int) -> None:
         """Cancel the ``count`` newest guesses: another run's robots need their CPUs."""
-        for ref in list(self._spare)[len(self._spare) - count :]:
+        newest = list(self._spare)[len(self._spare) - count :]
+        for ref in newest:
             del self._spare[ref]
-            self._ray.cancel(ref, force=False)
             self.spare_counts.discarded += 1
+        self._stops.stop(newest)
         self.slots.give_spare(count)
 
     def _keep_guess(self, ref: Any) -> None:
@@ -465,7 +470,7 @@ class RayDispatcher:
     def _result(self, ref: Any, request: TaskRequest) -> TaskResult | None:
         ray = self._ray
         try:
-            result: TaskResult = ray.get(ref)
+            result: TaskResult | None = ray.get(ref)  # None: a task stopped (never read)
         except ray.exceptions.RayTaskError as error:
             if isinstance(error.cause, OtherPhysicsError):
                 raise _Refused(f"a node refused the task: {error.cause}") from None
@@ -475,27 +480,21 @@ class RayDispatcher:
         return result
 
     def discard_spare(self) -> None:
-        """Drop every guess: cancel those running, forget the finished ones."""
-        for ref in list(self._spare):
-            self._ray.cancel(ref, force=False)
+        """Drop every guess: stop those running, forget the finished ones."""
+        self._stops.stop(self._spare)
         self.slots.give_spare(len(self._spare))
         self.spare_counts.discarded += len(self._spare) + len(self._spare_done)
         self._spare.clear()
         self._spare_done.clear()
 
     def cancel(self) -> None:
-        """Cancel the tasks in flight, freeing their CPUs for other runs.
+        """Stop the tasks in flight, freeing their CPUs for other runs within a second.
 
-        Not ``force=True``: force kills the task's worker process, and when a task
-        completes just as that happens Ray's core worker aborts the whole driver
-        (``task_manager.cc``: "Check failed: it != submissible_tasks_.end() Tried to
-        retry task that was not pending", ray-project/ray#54798): the dead worker makes
-        it retry a task the cancel has already ended. A plain cancel interrupts the task
-        in its worker (``KeyboardInterrupt`` at its next Python step, the simulation
-        loop's), which dies with nothing to retry.
+        Not ``ray.cancel``: a cancel that meets the task's completion aborts the whole
+        driver in Ray's core worker (``coordinator.stops`` says how, and what is done
+        instead).
         """
-        for ref in list(self._pending):
-            self._ray.cancel(ref, force=False)
+        self._stops.stop(self._pending)
         self.slots.give(len(self._pending))
         self._pending.clear()
         self.discard_spare()
@@ -509,5 +508,6 @@ class RayDispatcher:
             self._pending.clear()
             self._spare.clear()
             self._ray.shutdown()
+            self._stops.forget()
         else:
             self.cancel()

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from robofarm import robot
@@ -124,8 +125,20 @@ def check_physics(request: TaskRequest) -> None:
         )
 
 
-def run_task(request: TaskRequest) -> TaskResult:
+class TaskStopped(Exception):
+    """The task was asked to stop (``run_task``'s ``should_stop``): its result is not wanted."""
+
+
+def run_task(request: TaskRequest, *, should_stop: Callable[[], bool] | None = None) -> TaskResult:
+    """Evaluate ``request``'s robot: develop it, learn its controller, the best found.
+
+    ``should_stop`` is asked before each simulation; once it answers True the task raises
+    ``TaskStopped``, within one simulation of being asked, however long the robot's
+    learning would still take. That is how a farm stops a robot nobody waits for any more
+    (``coordinator.stops``)."""
     check_physics(request)
+    if should_stop is not None and should_stop():
+        raise TaskStopped(f"robot {request.robot_id}: stopped before it started")
     started = time.perf_counter()
     try:
         genome = robot.loads(request.genome)
@@ -146,6 +159,8 @@ def run_task(request: TaskRequest) -> TaskResult:
 
     def objective(params: object) -> float:
         nonlocal unstable
+        if should_stop is not None and should_stop():
+            raise TaskStopped(f"robot {request.robot_id}: stopped after {len(zeroed)} samples")
         outcome = sim.evaluate(params)  # type: ignore[arg-type]
         unstable += outcome.unstable
         zeroed.append(outcome.zeroed_by)

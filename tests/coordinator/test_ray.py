@@ -193,12 +193,6 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
         engine.dispose()
 
 
-@pytest.mark.xfail(
-    reason="known defect, open: the guess is cancelled within a second (ray.cancel), but its "
-    "worker goes on to the end of the task, so the other run's robot waits minutes; a plain "
-    "Ray task cancelled the same way stops at once",
-    strict=False,
-)
 def test_a_guess_gives_its_cpu_to_another_runs_robot_at_once() -> None:
     import threading
 

@@ -108,7 +108,7 @@ class _Run:
 
 def _evaluating(host: Host) -> bool:
     """Whether a Ray worker on ``host`` is running a robot's task right now."""
-    return any(title.startswith("ray::run_task") for title in host.process_titles())
+    return any(title.startswith("ray::run_farm_task") for title in host.process_titles())
 
 
 def _assert_each_robot_once(run: _Run, dump: dict[str, Any]) -> None:

@@ -8,7 +8,7 @@ import pytest
 from robofarm import robot
 from robofarm.worker.presets import FAST
 from robofarm.worker.simulation import evaluate_genome
-from robofarm.worker.task import TaskRequest, run_task
+from robofarm.worker.task import TaskRequest, TaskStopped, run_task
 
 SHORT = 2.0
 
@@ -111,3 +111,21 @@ def test_a_robot_whose_hinges_were_all_left_unbuilt_keeps_its_genome_parameters(
     assert result.evaluations == 2 and result.samples == (((0.3, 0.7), 0.0),) * 2
     # the learned controller replays on the genome, like any robot's
     assert robot.with_parameters(genome, result.learned_params) == genome
+
+
+def test_a_task_asked_to_stop_ends_before_its_next_simulation() -> None:
+    genome = next(g for g in map(_robot, range(50)) if robot.parameters(g))  # has hinges
+    asked: list[int] = []
+
+    def should_stop() -> bool:
+        asked.append(len(asked))
+        return len(asked) > 3  # the check before the task, then before samples 1, 2, 3
+
+    with pytest.raises(TaskStopped, match="stopped after 2 samples"):
+        run_task(_request(genome, budget=10), should_stop=should_stop)
+    assert len(asked) == 4
+
+
+def test_a_task_stopped_before_it_starts_simulates_nothing() -> None:
+    with pytest.raises(TaskStopped, match="before it started"):
+        run_task(_request(_robot(4), budget=3), should_stop=lambda: True)

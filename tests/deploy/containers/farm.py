@@ -258,7 +258,7 @@ def hostname(container: str) -> str:
 
 def evaluating(container: str) -> bool:
     """Whether a Ray worker in ``container`` is running a robot's task right now."""
-    return "ray::run_task" in docker("top", container, check=False)
+    return "ray::run_farm_task" in docker("top", container, check=False)
 
 
 def assert_each_robot_once(url: str, run_id: int, dump: dict[str, Any]) -> None:
