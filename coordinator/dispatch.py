@@ -210,6 +210,10 @@ class CpuSlots:
             return self._used
 
 
+STOP_SECONDS = 0.25
+"""How soon a dispatcher streaming results sees its ``stop`` set, at most."""
+
+
 def _restore_sigterm(handler: object) -> None:
     """Put back a SIGTERM handler the caller had installed (``robofarm.coordinator.stopping``'s, a
     clean stop) in place of the one ``ray.init`` sets, which exits at once (``sys.exit``);
@@ -295,6 +299,7 @@ class RayDispatcher:
         self._max_retries = max_retries
         self._remote = ray.remote(num_cpus=1, max_retries=max_retries)(run_farm_task)
         self._stops = stops if stops is not None else Stops(ray)
+        self._stops.start()  # its worker starts in the background, before the tasks'
         self._in_flight_per_cpu = in_flight_per_cpu
         self._shared = slots is not None
         # Shared: look for results more often, so a slot another run frees is used soon.
@@ -373,9 +378,11 @@ class RayDispatcher:
         self, queue: list[TaskRequest], stop: threading.Event | None, spare: Spare | None
     ) -> Iterator[TaskResult]:
         ray = self._ray
+        # ray.wait cannot be woken by ``stop``: look at it this often at least.
+        timeout = self._wait_timeout if stop is None else min(self._wait_timeout, STOP_SECONDS)
         while queue or self._pending:
             if stop is not None and stop.is_set():
-                self.cancel()  # a cancelled run frees the farm's CPUs at once
+                self.cancel()  # a stopped run frees the farm's CPUs at once
                 return
             if queue and self._no_node_matches():
                 if not self._pending:
@@ -393,7 +400,7 @@ class RayDispatcher:
                 self.slots.wait(self._wait_timeout)  # every CPU busy with other runs' tasks
                 continue
             waiting = [*self._pending, *self._spare]
-            ready, _ = ray.wait(waiting, num_returns=1, timeout=self._wait_timeout)
+            ready, _ = ray.wait(waiting, num_returns=1, timeout=timeout)
             for ref in ready:
                 if ref in self._spare:
                     self._keep_guess(ref)

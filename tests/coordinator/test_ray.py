@@ -158,9 +158,8 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
 
     def drive() -> None:
         try:
-            # The run's own robots only: a guess cancelled with them runs on to its end (the
-            # open defect test_a_guess_gives_its_cpu_to_another_runs_robot_at_once records),
-            # which held a CPU past this test's bound in one full run of the suite.
+            # The run's own robots only: the bound below is theirs (a guess is stopped the
+            # same way, test_a_guess_gives_its_cpu_to_another_runs_robot_at_once).
             Coordinator(
                 sessions=sessions, dispatcher=dispatcher, lease_ttl=0.9, speculate=False
             ).run(run_id)
@@ -185,8 +184,8 @@ def test_cancelling_a_run_cancels_its_ray_tasks(tmp_path) -> None:  # type: igno
             assert time.monotonic() - cancelled_at < 10, "tasks kept running after cancel"
             time.sleep(0.05)
         # Each robot takes 12 x ~0.8 s on a quiet machine; a farm freed in well under that was
-        # cancelled, not drained. The cancel is not forced (RayDispatcher.cancel): on a loaded
-        # machine the interrupt took up to 3 s to reach a task.
+        # stopped, not drained: the lease's loss seen (0.3 s), the board's next poll (0.5 s)
+        # and the simulation under way (coordinator.stops), slower on a loaded machine.
         assert time.monotonic() - cancelled_at < 6.0
     finally:
         dispatcher.close()

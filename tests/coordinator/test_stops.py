@@ -99,6 +99,6 @@ def test_a_stopped_task_gives_its_cpu_to_the_next_robot_within_seconds() -> None
         )
         results = list(dispatcher.run([short]))  # needs the one CPU the long task holds
         assert [r.robot_id for r in results] == [2]
-        assert time.monotonic() - stopped < 15  # a poll a second, then one simulation
+        assert time.monotonic() - stopped < 15  # a poll every half second, then one simulation
     finally:
         dispatcher.close()
