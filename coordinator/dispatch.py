@@ -210,8 +210,12 @@ class CpuSlots:
             return self._used
 
 
-STOP_SECONDS = 0.25
-"""How soon a dispatcher streaming results sees its ``stop`` set, at most."""
+CAPACITY_SECONDS = 2.0
+"""How long the farm's CPU count is taken as known between two questions. Each question
+goes through Ray's global state accessor, which aborts the driver when the cluster's head
+dies while the question is in flight (``global_state_accessor.h``: "Check failed: status
+Status not OK: RpcError ... CANCELLED"), as when a Slurm job is cancelled; asked at every
+``CpuSlots.take``, several times a second, it met that moment in a test."""
 
 
 def _restore_sigterm(handler: object) -> None:
@@ -304,7 +308,8 @@ class RayDispatcher:
         self._shared = slots is not None
         # Shared: look for results more often, so a slot another run frees is used soon.
         self._wait_timeout = min(wait_timeout, 0.2) if self._shared else wait_timeout
-        self.slots = slots if slots is not None else CpuSlots(capacity=self.capacity)
+        self._known_capacity = (-CAPACITY_SECONDS, 0)
+        self.slots = slots if slots is not None else CpuSlots(capacity=self._recent_capacity)
         self._pending: dict[Any, TaskRequest] = {}
         self._spare: dict[Any, TaskRequest] = {}
         """Guesses in flight, kept across ``run`` calls."""
@@ -325,6 +330,15 @@ class RayDispatcher:
             slots=self.slots,
             stops=self._stops,
         )
+
+    def _recent_capacity(self) -> int:
+        """``capacity``, asked again once it is ``CAPACITY_SECONDS`` old."""
+        at, known = self._known_capacity
+        now = time.monotonic()
+        if now - at >= CAPACITY_SECONDS:
+            known = self.capacity()
+            self._known_capacity = (now, known)
+        return known
 
     def capacity(self) -> int:
         """Tasks the cluster can run at once: its CPUs times ``in_flight_per_cpu``."""
@@ -378,8 +392,6 @@ class RayDispatcher:
         self, queue: list[TaskRequest], stop: threading.Event | None, spare: Spare | None
     ) -> Iterator[TaskResult]:
         ray = self._ray
-        # ray.wait cannot be woken by ``stop``: look at it this often at least.
-        timeout = self._wait_timeout if stop is None else min(self._wait_timeout, STOP_SECONDS)
         while queue or self._pending:
             if stop is not None and stop.is_set():
                 self.cancel()  # a stopped run frees the farm's CPUs at once
@@ -400,7 +412,7 @@ class RayDispatcher:
                 self.slots.wait(self._wait_timeout)  # every CPU busy with other runs' tasks
                 continue
             waiting = [*self._pending, *self._spare]
-            ready, _ = ray.wait(waiting, num_returns=1, timeout=timeout)
+            ready, _ = ray.wait(waiting, num_returns=1, timeout=self._wait_timeout)
             for ref in ready:
                 if ref in self._spare:
                     self._keep_guess(ref)
