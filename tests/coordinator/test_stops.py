@@ -15,6 +15,7 @@ from robofarm import robot
 from robofarm.coordinator.dispatch import RayDispatcher
 from robofarm.coordinator.stops import StopBoard
 from robofarm.worker.task import TaskRequest, TaskResult
+from tests.coordinator.stop_storm import HINGELESS
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -91,7 +92,7 @@ def test_a_stopped_task_gives_its_cpu_to_the_next_robot_within_seconds() -> None
         stopped = time.monotonic()
         short = TaskRequest(
             robot_id=2,
-            genome='{"format": "robofarm.genome/1", "core": {}}',
+            genome=HINGELESS,
             physics="fast",
             duration=0.5,
             learning_budget=1,
